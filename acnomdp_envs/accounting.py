@@ -1,0 +1,222 @@
+"""Reward accounting: what an AC-NOMDP pays for one environment step, and the truth.
+
+The reward paid for one env step (a macro step pays the sum over its steps):
+
+======================================  =========================  ======================
+step                                    ``cost_model="bonus"``     ``cost_model="penalty"``
+======================================  =========================  ======================
+measured                                r_ext + deferred           r_ext + deferred - c
+unmeasured, ``withhold``                c                          0
+unmeasured, ``defer``                   c (r_ext is held)          0 (r_ext is held)
+unmeasured, ``reveal``                  c + r_ext                  r_ext
+unmeasured, and it ends the episode     c + r_ext + deferred       r_ext + deferred
+======================================  =========================  ======================
+
+The :class:`RewardAccountant` applies that table and keeps the env-side ground truth
+(true extrinsic return, withheld reward, per-step log) for an evaluation harness. None
+of the ground truth is part of what an agent receives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from acnomdp_envs.config import COST_MODELS, REWARD_MODES, CostModel, RewardMode, check_choice
+
+
+@dataclass(frozen=True)
+class EpisodeGroundTruth:
+    """A snapshot of the env-side truth of the current (or just finished) episode.
+
+    Attributes:
+        extrinsic_return: The true sum of the base env's rewards.
+        costed_return: What the agent was paid (the paper's costed reward).
+        intrinsic_paid: The intrinsic part of ``costed_return``.
+        extrinsic_paid: The extrinsic part of ``costed_return``.
+        withheld: Extrinsic reward the agent never received (``reward_mode="withhold"``).
+        deferred: Extrinsic reward held for the next measured step (``"defer"``).
+        measurements: Env steps whose next state was measured (the reset is free and
+            not counted).
+        env_steps: Env steps taken.
+        decisions: Agent decisions (``step`` calls).
+        step_measured: Per env step, whether it was measured.
+        step_extrinsic: Per env step, the true extrinsic reward.
+        step_paid: Per env step, the reward paid.
+        decision_env_steps: Per decision, the env steps it took (its ``k``).
+        terminated: Whether the base env terminated.
+        truncated: Whether the episode was truncated.
+    """
+
+    extrinsic_return: float
+    costed_return: float
+    intrinsic_paid: float
+    extrinsic_paid: float
+    withheld: float
+    deferred: float
+    measurements: int
+    env_steps: int
+    decisions: int
+    step_measured: tuple[bool, ...]
+    step_extrinsic: tuple[float, ...]
+    step_paid: tuple[float, ...]
+    decision_env_steps: tuple[int, ...]
+    terminated: bool
+    truncated: bool
+
+    @property
+    def unmeasured_per_measured(self) -> float:
+        """Unmeasured env steps per measured one (the paper's Table 1 ratio 1:x)."""
+        if self.measurements == 0:
+            return float("inf") if self.env_steps else 0.0
+        return (self.env_steps - self.measurements) / self.measurements
+
+
+class RewardAccountant:
+    """Applies the payment table to one env step at a time and records the truth.
+
+    Only what cannot be derived is accumulated per step (the hot path of every
+    wrapper); the snapshot derives the rest: the extrinsic reward paid is always the
+    true return minus what was withheld and what is still deferred, and the intrinsic
+    reward paid is ``c`` times the unmeasured steps (bonus) or ``-c`` times the
+    measured ones (penalty).
+
+    Args:
+        cost: The measurement cost ``c``.
+        cost_model: ``"bonus"`` or ``"penalty"``.
+        reward_mode: ``"withhold"``, ``"defer"`` or ``"reveal"``.
+        one_step: Every decision is one env step (the measure interface); otherwise
+            the caller records each decision with :meth:`end_decision`.
+
+    Example:
+        >>> acc = RewardAccountant(cost=1.1, cost_model="bonus", reward_mode="defer")
+        >>> acc.pay(1.0, measured=False, done=False)  # (paid, intrinsic, extrinsic)
+        (1.1, 1.1, 0.0)
+        >>> acc.pay(1.0, measured=True, done=False)  # the held 1.0 is paid now
+        (2.0, 0.0, 2.0)
+        >>> acc.snapshot().extrinsic_return
+        2.0
+    """
+
+    __slots__ = (
+        "_measured_intrinsic",
+        "_mode",
+        "_unmeasured_intrinsic",
+        "cost",
+        "cost_model",
+        "decision_env_steps",
+        "deferred",
+        "env_steps",
+        "extrinsic_return",
+        "measurements",
+        "one_step",
+        "reward_mode",
+        "step_log",
+        "terminated",
+        "truncated",
+        "withheld",
+    )
+
+    def __init__(
+        self,
+        cost: float,
+        cost_model: CostModel,
+        reward_mode: RewardMode,
+        one_step: bool = True,
+    ) -> None:
+        check_choice("cost_model", cost_model, COST_MODELS)
+        check_choice("reward_mode", reward_mode, REWARD_MODES)
+        self.cost = float(cost)
+        self.cost_model = cost_model
+        self.reward_mode = reward_mode
+        self.one_step = one_step
+        bonus = cost_model == "bonus"
+        self._unmeasured_intrinsic = self.cost if bonus else 0.0
+        self._measured_intrinsic = 0.0 if bonus else -self.cost
+        # 0 withhold, 1 defer, 2 reveal: an int compare is the cheapest branch.
+        self._mode = REWARD_MODES.index(reward_mode)
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new episode: clear the deferred reward, the counts and the log."""
+        self.deferred = 0.0
+        self.extrinsic_return = 0.0
+        self.withheld = 0.0
+        self.measurements = 0
+        self.env_steps = 0
+        self.terminated = False
+        self.truncated = False
+        #: Per env step: ``(measured, true extrinsic reward, reward paid)``.
+        self.step_log: list[tuple[bool, float, float]] = []
+        self.decision_env_steps: list[int] = []
+
+    @property
+    def decisions(self) -> int:
+        """Decisions taken this episode."""
+        return self.env_steps if self.one_step else len(self.decision_env_steps)
+
+    def end_decision(self, env_steps: int) -> None:
+        """Record that a (macro) decision took ``env_steps`` env steps."""
+        self.decision_env_steps.append(env_steps)
+
+    def pay(self, r_ext: float, measured: bool, done: bool) -> tuple[float, float, float]:
+        """Account one env step; return ``(paid, intrinsic_paid, extrinsic_paid)``.
+
+        Args:
+            r_ext: The base env's (true) reward for the step.
+            measured: Whether the step's next state is measured.
+            done: Whether the step ended the episode (terminated or truncated).
+        """
+        self.env_steps += 1
+        self.extrinsic_return += r_ext
+        if measured:
+            self.measurements += 1
+            intrinsic = self._measured_intrinsic
+            if self.deferred:
+                extrinsic = r_ext + self.deferred
+                self.deferred = 0.0
+            else:
+                extrinsic = r_ext
+        else:
+            intrinsic = self._unmeasured_intrinsic
+            if done:
+                extrinsic = r_ext + self.deferred
+                self.deferred = 0.0
+            elif self._mode == 0:
+                extrinsic = 0.0
+                self.withheld += r_ext
+            elif self._mode == 1:
+                extrinsic = 0.0
+                self.deferred += r_ext
+            else:
+                extrinsic = r_ext
+        paid = intrinsic + extrinsic
+        self.step_log.append((measured, r_ext, paid))
+        return paid, intrinsic, extrinsic
+
+    def snapshot(self) -> EpisodeGroundTruth:
+        """The ground truth of the current episode, as an immutable record."""
+        unmeasured = self.env_steps - self.measurements
+        intrinsic = (
+            self.cost * unmeasured if self.cost_model == "bonus" else -self.cost * self.measurements
+        )
+        extrinsic = self.extrinsic_return - self.withheld - self.deferred
+        log = self.step_log
+        return EpisodeGroundTruth(
+            extrinsic_return=self.extrinsic_return,
+            costed_return=intrinsic + extrinsic,
+            intrinsic_paid=intrinsic,
+            extrinsic_paid=extrinsic,
+            withheld=self.withheld,
+            deferred=self.deferred,
+            measurements=self.measurements,
+            env_steps=self.env_steps,
+            decisions=self.decisions,
+            step_measured=tuple(s[0] for s in log),
+            step_extrinsic=tuple(s[1] for s in log),
+            step_paid=tuple(s[2] for s in log),
+            decision_env_steps=(
+                (1,) * self.env_steps if self.one_step else tuple(self.decision_env_steps)
+            ),
+            terminated=self.terminated,
+            truncated=self.truncated,
+        )

@@ -1,0 +1,190 @@
+"""Action encodings: how (control, measure) and (control, k) are packed into one space.
+
+``measure`` interface, action = (control, measure in {0, 1}):
+    * flat, ``Discrete(n)`` control: ``Discrete(2n)``, ``a = control + n * measure``.
+    * flat, ``Box`` control ``(d,)``: ``Box`` ``(d + 1,)``, the last entry in ``[0, 1]``
+      (measure when ``> 0.5``).
+    * tuple: ``Tuple(control_space, Discrete(2))``.
+
+``macro`` interface, action = (control, k in 1..K):
+    * flat, ``Discrete(n)`` control: ``Discrete(n * K)``, ``a = control + n * (k - 1)``.
+    * flat, ``Box`` control ``(d,)``: ``Box`` ``(d + 1,)``, the last entry ``x`` in
+      ``[0, 1]`` gives ``k = min(K, 1 + floor(x * K))`` (K equal bins).
+    * tuple: ``Tuple(control_space, Discrete(K, start=1))``.
+
+Every codec rejects an action outside its space with :class:`InvalidActionError`,
+naming the action and the space.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from acnomdp_envs.config import ActionEncoding
+
+
+class InvalidActionError(ValueError):
+    """An action outside the AC-NOMDP action space."""
+
+
+def _as_int(action: Any) -> int | None:
+    """``action`` as a Python int if it is an integer scalar, else ``None``."""
+    if type(action) is int:
+        return action
+    if isinstance(action, np.integer):
+        return int(action)
+    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
+        return int(action)
+    return None
+
+
+class _Codec:
+    """Shared parts of the two codecs: the encoded space and error reporting."""
+
+    space: spaces.Space[Any]
+
+    def __init__(self, control_space: spaces.Space[Any], encoding: ActionEncoding) -> None:
+        self.control_space = control_space
+        self.encoding = encoding
+        self.flat_discrete = encoding == "flat" and isinstance(control_space, spaces.Discrete)
+        self.flat_box = encoding == "flat" and isinstance(control_space, spaces.Box)
+        if encoding == "flat" and not (self.flat_discrete or self.flat_box):
+            raise ValueError(
+                f"action_encoding='flat' supports Discrete and 1-D Box control spaces; got "
+                f"{control_space}. Use action_encoding='tuple'."
+            )
+        if self.flat_box and len(control_space.shape or ()) != 1:
+            raise ValueError(
+                f"action_encoding='flat' supports 1-D Box control spaces; got "
+                f"{control_space}. Use action_encoding='tuple'."
+            )
+        if self.flat_discrete:
+            assert isinstance(control_space, spaces.Discrete)
+            self._n = int(control_space.n)
+            self._start = int(control_space.start)
+
+    def invalid(self, action: Any) -> InvalidActionError:
+        return InvalidActionError(f"action {action!r} is not in the action space {self.space}")
+
+    def _box_with_extra_dim(self) -> spaces.Box:
+        box = self.control_space
+        assert isinstance(box, spaces.Box)
+        low = np.append(box.low, 0.0).astype(box.dtype)
+        high = np.append(box.high, 1.0).astype(box.dtype)
+        return spaces.Box(low, high, dtype=box.dtype)  # type: ignore[arg-type]
+
+    def _split_box(self, action: Any) -> tuple[np.ndarray, float]:
+        arr = np.asarray(action)
+        if arr.shape != self.space.shape or not self.space.contains(arr.astype(self.space.dtype)):
+            raise self.invalid(action)
+        return arr[:-1].astype(self.control_space.dtype), float(arr[-1])
+
+    def _split_tuple(self, action: Any) -> tuple[Any, Any]:
+        if not isinstance(action, (tuple, list)) or len(action) != 2:
+            raise self.invalid(action)
+        control, second = action
+        assert isinstance(self.space, spaces.Tuple)
+        if not self.control_space.contains(control) or not self.space[1].contains(second):
+            raise self.invalid(action)
+        return control, second
+
+
+class MeasureActionCodec(_Codec):
+    """Decodes measure-interface actions into ``(control, measure)``.
+
+    Example:
+        >>> codec = MeasureActionCodec(spaces.Discrete(2), "flat")
+        >>> codec.space
+        Discrete(4)
+        >>> codec.decode(3)  # control 1, measure
+        (1, True)
+        >>> codec.encode(0, False)
+        0
+    """
+
+    def __init__(self, control_space: spaces.Space[Any], encoding: ActionEncoding) -> None:
+        super().__init__(control_space, encoding)
+        if self.flat_discrete:
+            self.space = spaces.Discrete(2 * self._n)
+        elif self.flat_box:
+            self.space = self._box_with_extra_dim()
+        else:
+            self.space = spaces.Tuple((control_space, spaces.Discrete(2)))
+
+    def decode(self, action: Any) -> tuple[Any, bool]:
+        """``(control, measure)`` for an encoded action; raises on an invalid one."""
+        if self.flat_discrete:
+            a = action if type(action) is int else _as_int(action)
+            n = self._n
+            if a is None or not 0 <= a < 2 * n:
+                raise self.invalid(action)
+            if a >= n:
+                return self._start + a - n, True
+            return self._start + a, False
+        if self.flat_box:
+            control, m = self._split_box(action)
+            return control, m > 0.5
+        control, m = self._split_tuple(action)
+        return control, bool(m)
+
+    def encode(self, control: Any, measure: bool) -> Any:
+        """The encoded action for ``(control, measure)``."""
+        if self.flat_discrete:
+            return int(control) - self._start + self._n * int(bool(measure))
+        if self.flat_box:
+            return np.append(np.asarray(control), 1.0 if measure else 0.0).astype(self.space.dtype)
+        return (control, int(bool(measure)))
+
+
+class MacroActionCodec(_Codec):
+    """Decodes macro-interface actions into ``(control, k)``, ``1 <= k <= K``.
+
+    Example:
+        >>> codec = MacroActionCodec(spaces.Discrete(2), "flat", max_repeat=3)
+        >>> codec.space
+        Discrete(6)
+        >>> codec.decode(5)  # control 1, k = 3
+        (1, 3)
+        >>> codec.encode(0, 2)
+        2
+    """
+
+    def __init__(
+        self, control_space: spaces.Space[Any], encoding: ActionEncoding, max_repeat: int
+    ) -> None:
+        super().__init__(control_space, encoding)
+        self.max_repeat = int(max_repeat)
+        if self.flat_discrete:
+            self.space = spaces.Discrete(self._n * self.max_repeat)
+        elif self.flat_box:
+            self.space = self._box_with_extra_dim()
+        else:
+            self.space = spaces.Tuple((control_space, spaces.Discrete(self.max_repeat, start=1)))
+
+    def decode(self, action: Any) -> tuple[Any, int]:
+        """``(control, k)`` for an encoded action; raises on an invalid one."""
+        if self.flat_discrete:
+            a = _as_int(action)
+            if a is None or not 0 <= a < self._n * self.max_repeat:
+                raise self.invalid(action)
+            k, c = divmod(a, self._n)
+            return self._start + c, k + 1
+        if self.flat_box:
+            control, x = self._split_box(action)
+            return control, min(self.max_repeat, 1 + int(x * self.max_repeat))
+        control, k = self._split_tuple(action)
+        return control, int(k)
+
+    def encode(self, control: Any, k: int) -> Any:
+        """The encoded action for ``(control, k)``."""
+        if not 1 <= int(k) <= self.max_repeat:
+            raise ValueError(f"k must be in 1..{self.max_repeat}; got {k!r}")
+        if self.flat_discrete:
+            return int(control) - self._start + self._n * (int(k) - 1)
+        if self.flat_box:
+            x = (int(k) - 0.5) / self.max_repeat  # the centre of bin k
+            return np.append(np.asarray(control), x).astype(self.space.dtype)
+        return (control, int(k))

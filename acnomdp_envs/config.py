@@ -1,0 +1,157 @@
+"""The typed, validated configuration shared by every AC-NOMDP wrapper.
+
+All validation happens here, once, at construction: a wrapper never checks its
+configuration on the hot path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, Literal, get_args
+
+CostModel = Literal["bonus", "penalty"]
+RewardMode = Literal["withhold", "defer", "reveal"]
+StaleFill = Literal["last", "zeros", "random", "noisy"]
+ObsMode = Literal["array", "dict"]
+ActionEncoding = Literal["flat", "tuple"]
+Interface = Literal["measure", "macro"]
+
+COST_MODELS: tuple[str, ...] = get_args(CostModel)
+REWARD_MODES: tuple[str, ...] = get_args(RewardMode)
+STALE_FILLS: tuple[str, ...] = get_args(StaleFill)
+OBS_MODES: tuple[str, ...] = get_args(ObsMode)
+ACTION_ENCODINGS: tuple[str, ...] = get_args(ActionEncoding)
+INTERFACES: tuple[str, ...] = get_args(Interface)
+
+
+def check_choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
+    """Raise ``ValueError`` naming ``name`` unless ``value`` is one of ``allowed``.
+
+    Example:
+        >>> check_choice("reward_mode", "defer", REWARD_MODES)
+        >>> check_choice("reward_mode", "keep", REWARD_MODES)
+        Traceback (most recent call last):
+        ...
+        ValueError: reward_mode must be one of 'withhold', 'defer', 'reveal'; got 'keep'
+    """
+    if not isinstance(value, str) or value not in allowed:
+        options = ", ".join(repr(a) for a in allowed)
+        raise ValueError(f"{name} must be one of {options}; got {value!r}")
+
+
+def _check_real(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        try:
+            value = float(value)  # type: ignore[arg-type]  # numpy scalars
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a finite real number; got {value!r}") from None
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite real number; got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class ACNOMDPConfig:
+    """Everything that defines the AC-NOMDP layer over a base environment.
+
+    Args:
+        cost: The measurement cost ``c``. With ``cost_model="bonus"`` (the paper) an
+            unmeasured env step pays the intrinsic reward ``c`` (may be negative, e.g.
+            Acrobot's -0.85); with ``"penalty"`` a measured step pays ``r_ext - c``
+            (``c >= 0``).
+        cost_model: ``"bonus"`` or ``"penalty"``.
+        reward_mode: What happens to the extrinsic reward of an unmeasured step:
+            ``"withhold"`` (never paid, the paper), ``"defer"`` (paid, summed, with the
+            next measured step) or ``"reveal"`` (paid at once, privileged).
+        stale: The observation returned while unmeasured: ``"last"`` measured
+            observation, ``"zeros"``, ``"random"`` (seeded sample of the observation
+            space) or ``"noisy"`` (last measured plus seeded Gaussian noise).
+        noise_std: Standard deviation of the ``"noisy"`` fill (absolute units).
+        obs_flag: Append a freshness flag to array observations. ``None`` picks the
+            interface's default (on for measure, off for macro).
+        obs_mode: ``"array"`` (the base observation, optionally flagged) or ``"dict"``
+            (``{"observation", "measured", "steps_since_measurement"}``).
+        action_encoding: ``"flat"`` (one Discrete or Box space, usable by off-the-shelf
+            agents) or ``"tuple"`` (``Tuple(control_space, measure-or-k space)``).
+        max_repeat: ``K``, the largest repeat count of the macro interface.
+        time_limit: Truncate after this many *environment* steps (not decisions);
+            ``None`` for no limit of the wrapper's own.
+
+    Example:
+        >>> cfg = ACNOMDPConfig(cost=1.1)
+        >>> (cfg.cost_model, cfg.reward_mode, cfg.stale)
+        ('bonus', 'withhold', 'last')
+        >>> ACNOMDPConfig(cost=float("nan"))
+        Traceback (most recent call last):
+        ...
+        ValueError: cost must be a finite real number; got nan
+    """
+
+    cost: float
+    cost_model: CostModel = "bonus"
+    reward_mode: RewardMode = "withhold"
+    stale: StaleFill = "last"
+    noise_std: float = 0.1
+    obs_flag: bool | None = None
+    obs_mode: ObsMode = "array"
+    action_encoding: ActionEncoding = "flat"
+    max_repeat: int = 3
+    time_limit: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "cost", _check_real("cost", self.cost))
+        check_choice("cost_model", self.cost_model, COST_MODELS)
+        check_choice("reward_mode", self.reward_mode, REWARD_MODES)
+        check_choice("stale", self.stale, STALE_FILLS)
+        check_choice("obs_mode", self.obs_mode, OBS_MODES)
+        check_choice("action_encoding", self.action_encoding, ACTION_ENCODINGS)
+        if self.cost_model == "penalty" and self.cost < 0:
+            raise ValueError(
+                f"cost must be >= 0 with cost_model='penalty' (a measured step pays "
+                f"r_ext - cost); got {self.cost!r}. Use cost_model='bonus' for a "
+                f"negative intrinsic reward."
+            )
+        noise_std = _check_real("noise_std", self.noise_std)
+        if noise_std < 0:
+            raise ValueError(f"noise_std must be >= 0; got {noise_std!r}")
+        object.__setattr__(self, "noise_std", noise_std)
+        if self.obs_flag is not None and not isinstance(self.obs_flag, bool):
+            raise ValueError(f"obs_flag must be True, False or None; got {self.obs_flag!r}")
+        if self.obs_flag and self.obs_mode == "dict":
+            raise ValueError(
+                "obs_flag=True applies to obs_mode='array' only; obs_mode='dict' already "
+                "carries the 'measured' entry"
+            )
+        if isinstance(self.max_repeat, bool) or not isinstance(self.max_repeat, int):
+            raise ValueError(f"max_repeat must be an integer >= 1; got {self.max_repeat!r}")
+        if self.max_repeat < 1:
+            raise ValueError(f"max_repeat must be an integer >= 1; got {self.max_repeat!r}")
+        if self.time_limit is not None and (
+            isinstance(self.time_limit, bool)
+            or not isinstance(self.time_limit, int)
+            or self.time_limit < 1
+        ):
+            raise ValueError(
+                f"time_limit must be None or an integer >= 1 (env steps); got {self.time_limit!r}"
+            )
+
+    def with_interface_defaults(self, interface: Interface) -> ACNOMDPConfig:
+        """Return a copy with ``obs_flag`` resolved for ``interface``.
+
+        Example:
+            >>> ACNOMDPConfig(cost=1.0).with_interface_defaults("measure").obs_flag
+            True
+            >>> ACNOMDPConfig(cost=1.0).with_interface_defaults("macro").obs_flag
+            False
+        """
+        check_choice("interface", interface, INTERFACES)
+        if self.obs_flag is not None:
+            return self
+        flag = interface == "measure" and self.obs_mode == "array"
+        return ACNOMDPConfig(**{**asdict(self), "obs_flag": flag})
+
+    def as_kwargs(self) -> dict[str, Any]:
+        """The configuration as plain keyword arguments (JSON-serialisable)."""
+        return asdict(self)

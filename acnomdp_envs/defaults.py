@@ -1,0 +1,102 @@
+"""The registered tasks and their defaults: base env, protocol, cost and time limit.
+
+Costs come from the paper where it gives one (CartPole 1.1, Acrobot -0.85, LunarLander
+0.1, Pong 0.001). Every other task's default cost is derived by the paper's heuristic,
+the mean per-step extrinsic reward of random rollouts under the same protocol;
+``scripts/derive_costs.py`` recomputes ``derived_costs.json`` and prints the table.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any, Literal
+
+from acnomdp_envs._atari_games import ATARI_GAMES
+
+Extra = Literal["box2d", "atari"]
+
+#: The ALE v5 protocol, written out so it cannot drift with ale-py's defaults.
+ATARI_V5_PROTOCOL: dict[str, Any] = {
+    "obs_type": "rgb",
+    "frameskip": 4,
+    "repeat_action_probability": 0.25,
+    "full_action_space": False,
+    "max_num_frames_per_episode": 108_000,
+}
+
+
+@dataclass(frozen=True)
+class TaskDefaults:
+    """One registered task.
+
+    Attributes:
+        name: The ``<Name>`` of ``ACNOMDP-<Name>-v0``.
+        base_id: The Gymnasium id of the base env.
+        base_kwargs: Keyword arguments of the base env (its protocol), explicit.
+        time_limit: Truncation in env steps (``None``: the base env's own ending).
+        cost: The default measurement cost ``c`` (``cost_model="bonus"``).
+        cost_source: ``"paper"`` or ``"derived"`` (random-rollout heuristic).
+        extra: The optional dependency group the base env needs, if any.
+    """
+
+    name: str
+    base_id: str
+    time_limit: int | None
+    cost: float | None = None
+    cost_source: Literal["paper", "derived"] = "derived"
+    base_kwargs: dict[str, Any] = field(default_factory=dict)
+    extra: Extra | None = None
+
+    @property
+    def env_id(self) -> str:
+        """The registered id, ``ACNOMDP-<Name>-v0``."""
+        return f"ACNOMDP-{self.name}-v0"
+
+
+def _load_derived_costs() -> dict[str, dict[str, Any]]:
+    path = resources.files("acnomdp_envs").joinpath("derived_costs.json")
+    if not path.is_file():
+        return {}
+    table: dict[str, dict[str, Any]] = json.loads(path.read_text())["tasks"]
+    return table
+
+
+CLASSIC_TASKS: tuple[TaskDefaults, ...] = (
+    TaskDefaults("CartPole", "CartPole-v1", 200, 1.1, "paper"),
+    TaskDefaults("Acrobot", "Acrobot-v1", 200, -0.85, "paper"),
+    TaskDefaults("MountainCar", "MountainCar-v0", 200),
+    TaskDefaults("Pendulum", "Pendulum-v1", 200),
+    TaskDefaults("LunarLander", "LunarLander-v3", 400, 0.1, "paper", extra="box2d"),
+)
+
+ATARI_TASKS: tuple[TaskDefaults, ...] = tuple(
+    TaskDefaults(
+        name,
+        f"ALE/{name}-v5",
+        None,
+        0.001 if name == "Pong" else None,
+        "paper" if name == "Pong" else "derived",
+        {"game": game, **ATARI_V5_PROTOCOL},
+        extra="atari",
+    )
+    for name, game in ATARI_GAMES.items()
+)
+
+
+def _with_derived_costs(tasks: tuple[TaskDefaults, ...]) -> tuple[TaskDefaults, ...]:
+    """Fill in derived costs (a task missing from the table keeps ``cost=None``)."""
+    derived = _load_derived_costs()
+    return tuple(
+        TaskDefaults(**{**t.__dict__, "cost": derived[t.name]["cost"]})
+        if t.cost is None and t.name in derived
+        else t
+        for t in tasks
+    )
+
+
+#: Every registered task, by name, with its default cost filled in.
+TASKS: dict[str, TaskDefaults] = {
+    t.name: t for t in _with_derived_costs(CLASSIC_TASKS + ATARI_TASKS)
+}

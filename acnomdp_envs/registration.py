@@ -1,0 +1,111 @@
+"""The ``ACNOMDP-<Name>-v0`` registry and its entry point."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+
+from acnomdp_envs.config import INTERFACES, check_choice
+from acnomdp_envs.defaults import TASKS, TaskDefaults
+from acnomdp_envs.wrappers import ACNOMDPWrapper, MacroWrapper, MeasureWrapper
+
+ENTRY_POINT = "acnomdp_envs.registration:make_acnomdp"
+
+_INSTALL_HINT = {
+    "atari": ("ale_py", "pip install 'acnomdp-envs[atari]'"),
+    "box2d": ("Box2D", "pip install 'acnomdp-envs[box2d]'"),
+}
+
+
+def _require_extra(task_name: str, extra: str | None) -> None:
+    if extra is None:
+        return
+    module, hint = _INSTALL_HINT[extra]
+    try:
+        imported = __import__(module)
+    except ImportError as e:
+        raise gym.error.DependencyNotInstalled(
+            f"ACNOMDP-{task_name}-v0 needs the '{extra}' extra ({module} is not installed): {hint}"
+        ) from e
+    if extra == "atari":
+        gym.register_envs(imported)
+
+
+def make_acnomdp(
+    task: str,
+    interface: str = "measure",
+    cost: float | None = None,
+    render_mode: str | None = None,
+    base_kwargs: dict[str, Any] | None = None,
+    **acnomdp_kwargs: Any,
+) -> ACNOMDPWrapper:
+    """Build a registered AC-NOMDP: the base env of ``task`` under the chosen interface.
+
+    This is the entry point behind every ``ACNOMDP-<Name>-v0`` id; call it through
+    ``gym.make``. The base env is made with Gymnasium's own registry and used
+    unwrapped: the AC-NOMDP wrapper applies the task's time limit in env steps.
+
+    Args:
+        task: The task name (``"CartPole"``, ``"Pong"``, ...).
+        interface: ``"measure"`` (:class:`MeasureWrapper`) or ``"macro"``
+            (:class:`MacroWrapper`).
+        cost: The measurement cost; ``None`` takes the task's default.
+        render_mode: Passed to the base env.
+        base_kwargs: Overrides of the base env's keyword arguments (its protocol).
+        **acnomdp_kwargs: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import acnomdp_envs
+        >>> env = gym.make("ACNOMDP-CartPole-v0", interface="macro", max_repeat=3)
+        >>> env.action_space, env.spec.kwargs["interface"]
+        (Discrete(6), 'macro')
+    """
+    if task not in TASKS:
+        raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
+    defaults: TaskDefaults = TASKS[task]
+    check_choice("interface", interface, INTERFACES)
+    _require_extra(task, defaults.extra)
+    if cost is None:
+        if defaults.cost is None:
+            raise ValueError(
+                f"ACNOMDP-{task}-v0 has no default cost (derived_costs.json lacks it); "
+                f"pass cost=..."
+            )
+        cost = defaults.cost
+    kwargs = {**defaults.base_kwargs, **(base_kwargs or {})}
+    base = gym.make(
+        defaults.base_id, render_mode=render_mode, disable_env_checker=True, **kwargs
+    ).unwrapped
+    acnomdp_kwargs.setdefault("time_limit", defaults.time_limit)
+    wrapper_cls = MeasureWrapper if interface == "measure" else MacroWrapper
+    env = wrapper_cls(base, cost, **acnomdp_kwargs)
+    env._registered_spec = True
+    return env
+
+
+def register_envs() -> None:
+    """Register every ``ACNOMDP-<Name>-v0`` id (idempotent; done on import)."""
+    for task in TASKS.values():
+        if task.env_id in gym.registry:
+            continue
+        gym.register(
+            id=task.env_id,
+            entry_point=ENTRY_POINT,
+            kwargs={
+                "task": task.name,
+                "interface": "measure",
+                "cost": task.cost,
+                "cost_model": "bonus",
+                "reward_mode": "withhold",
+                "stale": "last",
+                "noise_std": 0.1,
+                "obs_flag": None,
+                "obs_mode": "array",
+                "action_encoding": "flat",
+                "max_repeat": 3,
+                "time_limit": task.time_limit,
+            },
+            disable_env_checker=False,
+        )
