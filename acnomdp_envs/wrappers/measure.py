@@ -46,24 +46,29 @@ class MeasureWrapper(ACNOMDPWrapper):
         super().__init__(env, cost, **kwargs)
         self._codec = MeasureActionCodec(env.action_space, self.config.action_encoding)
         self.action_space = self._codec.space
+        # Bound methods looked up once: the step below is every agent's hot path.
+        self._decode = self._codec.decode
+        self._pay = self._accountant.pay
+        self._fresh = self._formatter.fresh
+        self._stale = self._formatter.stale
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """Apply the control; observe the next state only if the action measures."""
         # The hot path of every measure-interface agent: kept flat on purpose (no
         # helper calls beyond the codec, the base env, the accountant and the
         # formatter); ACNOMDPWrapper._info documents the info it builds.
-        control, measure = self._codec.decode(action)
+        control, measure = self._decode(action)
         if self._needs_reset:
             self._check_can_step()
         acc = self._accountant
         obs, reward, terminated, truncated, base_info = self.env.step(control)
         if self._time_limit and acc.env_steps + 1 >= self._time_limit:
             truncated = True
-        paid, intrinsic, extrinsic = acc.pay(float(reward), measure, terminated or truncated)
+        paid, intrinsic, extrinsic = self._pay(float(reward), measure, terminated or truncated)
         self.last_base_info = base_info
         if measure:
             self._steps_since_measurement = 0
-            out = self._formatter.fresh(obs)
+            out = self._fresh(obs)
             if self._cache_frames:
                 self._on_measured()
             info = {
@@ -78,7 +83,7 @@ class MeasureWrapper(ACNOMDPWrapper):
             }
         else:
             self._steps_since_measurement += 1
-            out = self._formatter.stale(self._steps_since_measurement)
+            out = self._stale(self._steps_since_measurement)
             info = {
                 "measured": False,
                 "reward_intrinsic": intrinsic,
