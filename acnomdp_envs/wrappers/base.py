@@ -162,13 +162,6 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
                 "step() called before reset() or after the episode ended; call reset()"
             )
 
-    def _base_step(self, control: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        """One base env step, with the wrapper's own env-step time limit applied."""
-        obs, reward, terminated, truncated, info = self.env.step(control)
-        if self._time_limit and self._accountant.env_steps + 1 >= self._time_limit:
-            truncated = True
-        return obs, float(reward), bool(terminated), bool(truncated), info
-
     def _finish(self, terminated: bool, truncated: bool) -> None:
         acc = self._accountant
         acc.terminated = terminated

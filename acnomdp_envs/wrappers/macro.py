@@ -53,15 +53,18 @@ class MacroWrapper(ACNOMDPWrapper):
         if self._needs_reset:
             self._check_can_step()
         acc = self._accountant
+        env_step, pay, limit = self.env.step, acc.pay, self._time_limit
         step_rewards: list[float] = []
         intrinsic = extrinsic = 0.0
         terminated = truncated = False
         obs: Any = None
         base_info: dict[str, Any] = {}
         for i in range(k):
-            obs, r_ext, terminated, truncated, base_info = self._base_step(control)
-            done = terminated or truncated
-            paid, step_intrinsic, step_extrinsic = acc.pay(r_ext, done or i == k - 1, done)
+            obs, reward, terminated, truncated, base_info = env_step(control)
+            if limit and acc.env_steps + 1 >= limit:
+                truncated = True
+            done = bool(terminated or truncated)
+            paid, step_intrinsic, step_extrinsic = pay(float(reward), done or i == k - 1, done)
             step_rewards.append(paid)
             intrinsic += step_intrinsic
             extrinsic += step_extrinsic
@@ -72,6 +75,7 @@ class MacroWrapper(ACNOMDPWrapper):
         self._steps_since_measurement = 0
         out = self._formatter.fresh(obs)
         self._on_measured()
+        terminated, truncated = bool(terminated), bool(truncated)
         if terminated or truncated:
             self._finish(terminated, truncated)
         info = self._info(True, intrinsic, extrinsic, len(step_rewards), base_info)
