@@ -42,7 +42,7 @@ def run_demo(
             t += 1
             action = codec.encode(lean_controller(obs), measure=t % every == 0)
             obs, reward, terminated, truncated, _ = env.step(action)
-            paid += reward
+            paid += float(reward)
             done = terminated or truncated
         truth = env.get_wrapper_attr("ground_truth")
         rows.append(
