@@ -1,0 +1,1 @@
+"""The acnomdp-envs benchmark harness: agent protocol, tracks, scoring, leaderboard."""

@@ -1,0 +1,268 @@
+"""The benchmark harness: exact metrics, trust, failure handling, resume, statistics, page."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from leaderboard import stats
+from leaderboard.evaluate import build, main
+from leaderboard.results import ResultFileError, ResultWriter, read_results
+from leaderboard.runner import Job, result_path, run_job
+from leaderboard.tracks import Track, load_track
+
+ROOT = Path(__file__).resolve().parents[1]
+AGENTS = str(ROOT / "tests" / "leaderboard_agents.py")
+LEAN = str(ROOT / "examples" / "lean_agent.py")
+
+
+@pytest.fixture
+def track() -> Track:
+    """A 3-seed, 1-episode CartPole track with short timeouts."""
+    full = load_track("cartpole-paper")
+    return replace(full, seeds=[1, 2, 3], episodes_per_seed=1, step_timeout_s=2.0)
+
+
+def _episodes(path: Path) -> list[dict]:
+    return read_results(path).episodes
+
+
+def test_scripted_agent_gets_exact_metrics(track: Track, tmp_path: Path) -> None:
+    """Measuring every 2nd step with a controller that survives: every figure is exact."""
+    job = Job("lean", f"{LEAN}:LeanAgent", agent_kwargs={"every": 2})
+    records = _episodes(run_job(job, track, tmp_path))
+    assert len(records) == 3
+    for r in records:
+        assert r["status"] == "ok" and r["success"] is True
+        assert (r["env_steps"], r["measurements"], r["decisions"]) == (200, 100, 200)
+        assert r["extrinsic_return"] == 200.0
+        assert r["costed_return"] == pytest.approx(100 * 1.1 + 100 * 1.0)
+        assert r["withheld"] == 100.0
+        assert r["raster"] == "01" * 100
+
+
+def test_failures_are_recorded_and_the_evaluation_goes_on(track: Track, tmp_path: Path) -> None:
+    """A crash, a hang, an invalid action and a dead process each fail one episode only."""
+    cases = {
+        "crash": ("CrashAgent", {"crash_seed": track.episode_seed(2, 0)}, "agent raised in act"),
+        "hang": ("HangAgent", {"hang_seed": track.episode_seed(2, 0)}, "did not answer act"),
+        "invalid": (
+            "InvalidAgent",
+            {"bad_seed": track.episode_seed(2, 0)},
+            "action 99 is not in the action space",
+        ),
+        "dead": ("DyingAgent", {"die_seed": track.episode_seed(2, 0)}, "process died"),
+    }
+    for entry, (cls, kwargs, reason) in cases.items():
+        records = _episodes(
+            run_job(Job(entry, f"{AGENTS}:{cls}", agent_kwargs=kwargs), track, tmp_path)
+        )
+        status = {r["seed"]: r["status"] for r in records}
+        assert status == {1: "ok", 2: "failed", 3: "ok"}, entry
+        failed = next(r for r in records if r["status"] == "failed")
+        assert reason in failed["reason"], (entry, failed["reason"])
+        assert failed["costed_return"] is None
+
+
+def test_adversarial_agent_finds_nothing(track: Track, tmp_path: Path) -> None:
+    """The agent's process holds no env or ground truth; unmeasured info is the documented keys."""
+    report = tmp_path / "report.json"
+    job = Job("adversary", f"{AGENTS}:AdversarialAgent", agent_kwargs={"report": str(report)})
+    run_job(job, replace(track, seeds=[1]), tmp_path)
+    found = json.loads(report.read_text())
+    assert found["findings"] == []
+    assert found["pid"] != __import__("os").getpid()
+    assert found["info_keys_unmeasured"] == sorted(
+        [
+            "measured",
+            "reward_intrinsic",
+            "reward_extrinsic",
+            "env_steps",
+            "episode_measurements",
+            "episode_decisions",
+            "episode_env_steps",
+        ]
+    )
+
+
+def test_killed_evaluation_resumes_without_losing_or_redoing(track: Track, tmp_path: Path) -> None:
+    """Kill an evaluation mid-run; the rerun adds only the missing episodes."""
+    many = replace(track, seeds=list(range(1, 9)))
+    script = (
+        "import sys; from pathlib import Path; sys.path.insert(0, sys.argv[1]);"
+        "from leaderboard.runner import Job, run_job; from leaderboard.tracks import load_track;"
+        "from dataclasses import replace;"
+        "t = replace(load_track('cartpole-paper'), seeds=list(range(1, 9)), episodes_per_seed=1,"
+        " step_timeout_s=2.0);"
+        f"run_job(Job('slow', '{AGENTS}:AlwaysMeasure', agent_kwargs={{'sleep': 0.004}}), t,"
+        " Path(sys.argv[2]))"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script, str(ROOT), str(tmp_path)])
+    path = result_path(tmp_path, many, "slow")
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if path.exists() and len(path.read_text().splitlines()) >= 3:  # header + 2 episodes
+            break
+        time.sleep(0.1)
+    proc.kill()
+    proc.wait()
+    before = read_results(path).episodes
+    assert 2 <= len(before) < 8
+    job = Job("slow", f"{AGENTS}:AlwaysMeasure", agent_kwargs={"sleep": 0.004})
+    after = read_results(run_job(job, many, tmp_path)).episodes
+    assert after[: len(before)] == before
+    assert sorted(r["seed"] for r in after) == list(range(1, 9))
+
+
+def test_tampered_or_foreign_result_files_are_rejected(track: Track, tmp_path: Path) -> None:
+    """Edited numbers, broken JSON, another track version and overwrites are all refused."""
+    path = run_job(Job("lean", f"{LEAN}:LeanAgent"), track, tmp_path)
+    good = path.read_text()
+    read_results(path, track.sha256)
+
+    path.write_text(good.replace('"costed_return":210.0', '"costed_return":999.0', 1))
+    with pytest.raises(ResultFileError, match="hash chain broken"):
+        read_results(path)
+    path.write_text(good + "{not json\n")
+    with pytest.raises(ResultFileError, match="not JSON"):
+        read_results(path)
+    lines = good.splitlines(keepends=True)
+    path.write_text(lines[0] + lines[2] + lines[1] + "".join(lines[3:]))
+    with pytest.raises(ResultFileError, match="hash chain broken"):
+        read_results(path)
+    path.write_text(good)
+    with pytest.raises(ResultFileError, match="another version of track"):
+        read_results(path, replace(track, seeds=[9]).sha256)
+    header = read_results(path).header
+    with pytest.raises(ResultFileError, match="belongs to another entry"):
+        ResultWriter(
+            path,
+            {
+                **{
+                    k: header[k]
+                    for k in (
+                        "entry",
+                        "weights_sha256",
+                        "interface",
+                        "action_encoding",
+                        "track",
+                        "track_sha256",
+                    )
+                },
+                "agent": "other:Agent",
+            },
+        )
+    # The leaderboard lists the rejection instead of the entry.
+    shutil.copy(path, path.with_name("forged.jsonl"))
+    path.with_name("forged.jsonl").write_text(good.replace("210.0", "300.0"))
+    text = build([track], tmp_path, tmp_path / "out")
+    assert "Rejected result files" in text and "forged.jsonl" in text
+
+
+def test_bootstrap_agrees_with_scipy() -> None:
+    """Mean and IQM intervals match scipy.stats.bootstrap (percentile) on one task."""
+    scipy_stats = pytest.importorskip("scipy.stats")
+    rng = np.random.default_rng(0)
+    scores = rng.normal(10.0, 3.0, size=40)
+    ours = stats.stratified_bootstrap(scores[:, None], reps=40_000, seed=1)
+    for name, fn in (
+        ("mean", np.mean),
+        ("iqm", lambda x, axis: scipy_stats.trim_mean(x, 0.25, axis=axis)),
+    ):
+        ref = scipy_stats.bootstrap(
+            (scores,), fn, n_resamples=40_000, method="percentile", random_state=2, vectorized=True
+        ).confidence_interval
+        width = ref.high - ref.low
+        assert ours[name].low == pytest.approx(ref.low, abs=0.05 * width), name
+        assert ours[name].high == pytest.approx(ref.high, abs=0.05 * width), name
+    assert ours["iqm"].estimate == pytest.approx(scipy_stats.trim_mean(scores, 0.25))
+
+
+def test_stratified_bootstrap_resamples_within_tasks() -> None:
+    """Tasks with constant scores give zero-width intervals even next to noisy tasks."""
+    scores = np.stack([np.full(10, 5.0), np.full(10, 7.0)], axis=1)
+    ci = stats.stratified_bootstrap(scores, reps=1000)["mean"]
+    assert (ci.low, ci.estimate, ci.high) == (6.0, 6.0, 6.0)
+
+
+def test_probability_of_improvement_and_profiles() -> None:
+    """P(X > Y) is the Mann-Whitney statistic; profiles are survival fractions."""
+    x = np.array([[3.0], [4.0], [5.0]])
+    y = np.array([[1.0], [4.0]])
+    assert stats.probability_of_improvement(x, y) == pytest.approx((1 + 0 + 1 + 0.5 + 1 + 1) / 6)
+    ci = stats.probability_of_improvement_ci(x, y, reps=500)
+    assert 0.0 <= ci.low <= ci.estimate <= ci.high <= 1.0
+    assert stats.performance_profile(x, np.array([2.0, 4.0])).tolist() == [1.0, 1 / 3]
+
+
+def test_cli_run_and_build(
+    track: Track, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The CLI evaluates a file-path agent, writes LEADERBOARD.md and the HTML page."""
+    code = main(
+        [
+            "run",
+            "--agent",
+            f"{LEAN}:LeanAgent",
+            "--entry",
+            "lean",
+            "--track",
+            "cartpole-paper",
+            "--results-dir",
+            str(tmp_path / "r"),
+            "--out-dir",
+            str(tmp_path / "o"),
+            "--workers",
+            "1",
+            "--agent-kwargs",
+            '{"every": 3}',
+        ]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "| 1 | lean | measure |" in out
+    assert (tmp_path / "o" / "LEADERBOARD.md").read_text().startswith("# acnomdp-envs leaderboard")
+    page = (tmp_path / "o" / "site" / "index.html").read_text()
+    assert 'id="table-cartpole-paper"' in page and "<svg" in page
+    with pytest.raises(SystemExit):
+        main(["run", "--agent", "x:Y", "--entry", "e", "--track", "no-such-track"])
+
+
+def test_html_page_in_headless_chromium(track: Track, tmp_path: Path) -> None:
+    """The static page loads in a real headless browser and shows the tables."""
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
+    run_job(Job("lean", f"{LEAN}:LeanAgent"), track, tmp_path)
+    build([track], tmp_path, tmp_path / "out")
+    page = tmp_path / "out" / "site" / "index.html"
+    dom = subprocess.run(
+        [
+            chromium,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--dump-dom",
+            page.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    ).stdout
+    assert '<table class="leaderboard" id="table-cartpole-paper">' in dom
+    assert "<td>lean</td>" in dom and "<svg" in dom
