@@ -266,3 +266,31 @@ def test_html_page_in_headless_chromium(track: Track, tmp_path: Path) -> None:
     ).stdout
     assert '<table class="leaderboard" id="table-cartpole-paper">' in dom
     assert "<td>lean</td>" in dom and "<svg" in dom
+
+
+def test_callable_adapter_scores_a_plain_function(track: Track, tmp_path: Path) -> None:
+    """A stateless function (measure when stale) is scored through CallableAgent."""
+    job = Job(
+        "fn",
+        "leaderboard.adapters:CallableAgent",
+        agent_kwargs={"policy": "examples.policies:lean_and_measure_every_other"},
+    )
+    records = _episodes(run_job(job, track, tmp_path))
+    assert [r["raster"] for r in records] == ["01" * 100] * 3
+    assert all(r["costed_return"] == pytest.approx(210.0) for r in records)
+
+
+def test_sb3_adapter_scores_a_saved_model(track: Track, tmp_path: Path) -> None:
+    """A Stable-Baselines3 DQN trained on the flat measure interface plugs in unchanged."""
+    sb3 = pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+
+    env = gym.make("ACNOMDP-CartPole-v0")
+    model = sb3.DQN("MlpPolicy", env, learning_starts=50, buffer_size=1000, seed=0, device="cpu")
+    model.learn(200)
+    model.save(tmp_path / "dqn.zip")
+    job = Job("sb3", "leaderboard.adapters:SB3Agent", weights=str(tmp_path / "dqn.zip"))
+    records = _episodes(run_job(job, replace(track, seeds=[1]), tmp_path))
+    assert records[0]["status"] == "ok" and records[0]["env_steps"] > 0
+    header = read_results(result_path(tmp_path, replace(track, seeds=[1]), "sb3")).header
+    assert len(header["weights_sha256"]) == 64

@@ -1,0 +1,1 @@
+"""Runnable examples of third-party agents for the leaderboard."""
