@@ -27,12 +27,15 @@ from pathlib import Path
 from typing import Any
 
 from leaderboard.report import html_page, load_track_results, markdown
+from leaderboard.results import ResultFileError, read_results
 from leaderboard.runner import Job, run_job
 from leaderboard.tracks import DEFAULT_TRACK, Track, available_tracks, load_track
 
 HERE = Path(__file__).resolve().parent
-RESULTS_DIR = HERE / "results"
+RESULTS_DIR = HERE / "results"  # the published results
+SCRATCH_DIR = Path.cwd() / "runs" / "leaderboard"  # where `reference` re-evaluates
 ENTRIES_FILE = HERE / "reference_entries.json"
+COMPARED_FIELDS = ("extrinsic_return", "costed_return", "measurements", "env_steps", "status")
 
 
 def reference_jobs(track: Track) -> list[Job]:
@@ -152,6 +155,35 @@ def build(tracks: list[Track], results_dir: Path, out_dir: Path) -> str:
     return text
 
 
+def compare_with_published(tracks: list[Track], results_dir: Path) -> str:
+    """How many freshly evaluated episodes equal the published ones, field by field."""
+    same = total = 0
+    differing: list[str] = []
+    for track in tracks:
+        for path in sorted((results_dir / track.name).glob("*.jsonl")):
+            published = RESULTS_DIR / track.name / path.name
+            if not published.is_file() or published.resolve() == path.resolve():
+                continue
+            try:
+                ours = {(r["seed"], r["episode"]): r for r in read_results(path).episodes}
+                theirs = {(r["seed"], r["episode"]): r for r in read_results(published).episodes}
+            except ResultFileError as e:
+                differing.append(str(e))
+                continue
+            for key, record in ours.items():
+                if key in theirs:
+                    total += 1
+                    if all(record[f] == theirs[key][f] for f in COMPARED_FIELDS):
+                        same += 1
+                    else:
+                        differing.append(f"{track.name}/{path.stem} {key}")
+    if total == 0:
+        return "no published results to compare with"
+    lines = [f"reproduced: {same}/{total} episodes identical to {RESULTS_DIR}"]
+    lines += [f"  differs: {d}" for d in differing[:10]]
+    return "\n".join(lines)
+
+
 def _tracks(name: str) -> list[Track]:
     return [load_track(n) for n in available_tracks()] if name == "all" else [load_track(name)]
 
@@ -161,8 +193,18 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--track", default=DEFAULT_TRACK, help=f"{available_tracks()} or all")
-    common.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
-    common.add_argument("--out-dir", type=Path, default=HERE, help="LEADERBOARD.md, site/")
+    common.add_argument(
+        "--results-dir",
+        type=Path,
+        default=None,
+        help=f"result files (default: {RESULTS_DIR}; for `reference`: ./runs/leaderboard)",
+    )
+    common.add_argument(
+        "--out-dir",
+        type=Path,
+        default=None,
+        help="where LEADERBOARD.md and site/ go (default: next to the results)",
+    )
     common.add_argument("--workers", type=int, default=2, help="local processes")
     common.add_argument("--executor", choices=("local", "ray"), default="local")
     ref = sub.add_parser("reference", parents=[common], help="evaluate the shipped agents")
@@ -181,6 +223,10 @@ def main(argv: list[str] | None = None) -> int:
         tracks = _tracks(args.track)
     except ValueError as e:
         parser.error(str(e))
+    if args.results_dir is None:
+        args.results_dir = SCRATCH_DIR if args.command == "reference" else RESULTS_DIR
+    if args.out_dir is None:
+        args.out_dir = HERE if args.results_dir.resolve() == RESULTS_DIR else args.results_dir
     jobs: list[tuple[Job, Track]] = []
     if args.command == "reference":
         for track in tracks:
@@ -198,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
         jobs = [(job, t) for t in tracks if job.interface in t.interfaces]
     errors = run_jobs(jobs, args.results_dir, args.workers, args.executor) if jobs else []
     print(build(tracks, args.results_dir, args.out_dir))
+    if args.command == "reference":
+        print(compare_with_published(tracks, args.results_dir))
     for error in errors:
         print(f"error: {error}", file=sys.stderr)
     return 1 if errors else 0

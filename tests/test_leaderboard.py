@@ -294,3 +294,24 @@ def test_sb3_adapter_scores_a_saved_model(track: Track, tmp_path: Path) -> None:
     assert records[0]["status"] == "ok" and records[0]["env_steps"] > 0
     header = read_results(result_path(tmp_path, replace(track, seeds=[1]), "sb3")).header
     assert len(header["weights_sha256"]) == 64
+
+
+def test_ray_executor_runs_the_same_jobs(track: Track, tmp_path: Path) -> None:
+    """--executor ray on a local Ray instance gives the results the local pool gives."""
+    ray = pytest.importorskip("ray")
+    from leaderboard.evaluate import run_jobs
+
+    job = Job("lean", f"{LEAN}:LeanAgent", agent_kwargs={"every": 3})
+    small = replace(track, seeds=[1, 2])
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        assert run_jobs([(job, small)], tmp_path / "ray", executor="ray") == []
+    finally:
+        ray.shutdown()
+    assert run_jobs([(job, small)], tmp_path / "local", workers=1) == []
+    ray_eps = _episodes(result_path(tmp_path / "ray", small, "lean"))
+    local_eps = _episodes(result_path(tmp_path / "local", small, "lean"))
+    strip = ("wall_s", "prev", "sha256")
+    assert [{k: v for k, v in r.items() if k not in strip} for r in ray_eps] == [
+        {k: v for k, v in r.items() if k not in strip} for r in local_eps
+    ]
