@@ -175,13 +175,13 @@ def _svg_bars(rows: list[tuple[str, Interval]], title: str) -> str:
     """Horizontal bars with CI whiskers, one per entry."""
     if not rows:
         return ""
-    width, bar_h, left = 640, 22, 170
+    width, bar_h, left = 680, 22, 170
     lo = min(0.0, *(iv.low for _, iv in rows))
     hi = max(0.0, *(iv.high for _, iv in rows)) or 1.0
     span = hi - lo or 1.0
 
     def x(v: float) -> float:
-        return left + (v - lo) / span * (width - left - 20)
+        return left + (v - lo) / span * (width - left - 70)
 
     parts = [
         f'<svg class="plot" width="{width}" height="{bar_h * len(rows) + 40}" '
@@ -253,7 +253,16 @@ def _svg_profile(summaries: list[EntrySummary]) -> str:
             f'<text x="{width - 150}" y="{30 + 14 * i}" font-size="11" fill="{colour}">'
             f"{html.escape(s.entry)}</text>",
         ]
-    parts.append("</svg>")
+    parts += [
+        f'<line x1="{pad}" x2="{width - pad}" y1="{height}" y2="{height}" stroke="#888"/>',
+        f'<line x1="{pad}" x2="{pad}" y1="20" y2="{height}" stroke="#888"/>',
+        f'<text x="{pad}" y="{height + 14}" font-size="11">{taus[0]:.1f}</text>',
+        f'<text x="{width - pad - 30}" y="{height + 14}" font-size="11">{taus[-1]:.1f}</text>',
+        f'<text x="{width / 2 - 60}" y="{height + 26}" font-size="11">tau (costed return)</text>',
+        '<text x="4" y="28" font-size="11">1.0</text>',
+        f'<text x="4" y="{height}" font-size="11">0.0</text>',
+        "</svg>",
+    ]
     return "\n".join(parts)
 
 
