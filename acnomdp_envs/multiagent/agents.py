@@ -1,0 +1,381 @@
+"""Per-agent configuration and the per-agent AC-NOMDP layer (:class:`AgentSlot`).
+
+Every keyword of :class:`~acnomdp_envs.config.ACNOMDPConfig` except ``time_limit``
+(multi-agent time limits are the base env's own ``max_cycles``) takes either one value
+for all agents or a dict ``{agent: value}``. Each agent's values are validated by
+``ACNOMDPConfig`` and drive that agent's own
+:class:`~acnomdp_envs.accounting.RewardAccountant`,
+:class:`~acnomdp_envs.observations.ObservationFormatter` and action codec: the
+multi-agent wrappers only route each agent's steps through them.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from acnomdp_envs.accounting import EpisodeGroundTruth, RewardAccountant
+from acnomdp_envs.actions import InvalidActionError, MacroActionCodec, MeasureActionCodec
+from acnomdp_envs.config import INTERFACES, ACNOMDPConfig, Interface, check_choice
+from acnomdp_envs.multiagent.errors import UnknownAgentError
+from acnomdp_envs.observations import ObservationFormatter
+
+#: Salt mixed into the reset seed (with the agent's index) for each agent's own RNG.
+_RNG_SALT = 0xAC0E_3A
+
+#: The per-agent keyword arguments and their defaults (``cost`` has none).
+PER_AGENT_DEFAULTS: dict[str, Any] = {
+    "cost_model": "bonus",
+    "reward_mode": "withhold",
+    "stale": "last",
+    "noise_std": 0.1,
+    "obs_flag": None,
+    "obs_mode": "array",
+    "action_encoding": "flat",
+    "max_repeat": 3,
+}
+
+_REQUIRED = object()
+
+
+def per_agent(
+    name: str, value: Any, agents: Sequence[str], default: Any = _REQUIRED
+) -> dict[str, Any]:
+    """Expand one value, or a dict ``{agent: value}``, to a value per agent.
+
+    Agents missing from a dict take ``default``; without a default every agent needs
+    a value. A name that is not one of ``agents`` raises :class:`UnknownAgentError`.
+
+    Example:
+        >>> per_agent("cost", 0.5, ["a_0", "b_0"])
+        {'a_0': 0.5, 'b_0': 0.5}
+        >>> per_agent("reward_mode", {"b_0": "defer"}, ["a_0", "b_0"], "withhold")
+        {'a_0': 'withhold', 'b_0': 'defer'}
+        >>> try:
+        ...     per_agent("cost", {"c_0": 1.0}, ["a_0", "b_0"])
+        ... except UnknownAgentError as e:
+        ...     print(e)
+        cost names unknown agents ['c_0']; the agents are ['a_0', 'b_0']
+    """
+    if not isinstance(value, Mapping):
+        return dict.fromkeys(agents, value)
+    unknown = [a for a in value if a not in agents]
+    if unknown:
+        raise UnknownAgentError(
+            f"{name} names unknown agents {unknown}; the agents are {list(agents)}"
+        )
+    missing = [a for a in agents if a not in value]
+    if missing and default is _REQUIRED:
+        raise ValueError(
+            f"{name} has no value for agents {missing}: give a value for every agent, "
+            f"or one value for all"
+        )
+    return {a: value.get(a, default) for a in agents}
+
+
+def agent_configs(
+    agents: Sequence[str],
+    interface: Interface,
+    cost: Any,
+    **kwargs: Any,
+) -> dict[str, ACNOMDPConfig]:
+    """One validated :class:`ACNOMDPConfig` per agent, ``obs_flag`` resolved for ``interface``.
+
+    Args:
+        agents: The agent names (``possible_agents``).
+        interface: ``"measure"`` or ``"macro"``.
+        cost: One cost, or a dict with a cost for every agent.
+        **kwargs: The other per-agent fields (:data:`PER_AGENT_DEFAULTS`), each one value
+            or a dict (agents missing from it take the default).
+
+    Example:
+        >>> cfgs = agent_configs(["a_0", "b_0"], "measure", 1.0, reward_mode={"a_0": "defer"})
+        >>> cfgs["a_0"].reward_mode, cfgs["b_0"].reward_mode, cfgs["b_0"].obs_flag
+        ('defer', 'withhold', True)
+    """
+    check_choice("interface", interface, INTERFACES)
+    unknown = sorted(set(kwargs) - set(PER_AGENT_DEFAULTS))
+    if unknown:
+        raise TypeError(f"unexpected keyword arguments {unknown}")
+    values = {"cost": per_agent("cost", cost, agents)}
+    for name, default in PER_AGENT_DEFAULTS.items():
+        values[name] = per_agent(name, kwargs.get(name, default), agents, default)
+    configs: dict[str, ACNOMDPConfig] = {}
+    for agent in agents:
+        try:
+            cfg = ACNOMDPConfig(**{name: v[agent] for name, v in values.items()})
+        except ValueError as e:
+            raise ValueError(f"agent {agent!r}: {e}") from None
+        configs[agent] = cfg.with_interface_defaults(interface)
+    return configs
+
+
+def copy_observation(obs: Any) -> Any:
+    """A copy of an observation that shares no mutable array with ``obs``."""
+    if isinstance(obs, np.ndarray):
+        return obs.copy()
+    if isinstance(obs, (int, float, np.generic)):
+        return obs
+    return copy.deepcopy(obs)
+
+
+class AgentSlot:
+    """One agent's AC-NOMDP layer inside a multi-agent wrapper.
+
+    Holds the agent's config, accountant, observation formatter and action codec, and
+    the state of its open decision: the control being applied, its measure bit
+    (measure interface) or repeat count ``k`` (macro interface), the env steps taken
+    and the rewards paid so far. The wrappers call :meth:`reset`, :meth:`decide`,
+    :meth:`pay` and :meth:`close`; the semantics of one agent are exactly those of
+    :class:`~acnomdp_envs.MeasureWrapper` / :class:`~acnomdp_envs.MacroWrapper`.
+
+    Args:
+        agent: The agent's name (used in error messages).
+        index: The agent's index in ``possible_agents`` (mixed into its RNG seed).
+        config: The agent's validated config, ``obs_flag`` resolved.
+        interface: ``"measure"`` or ``"macro"``.
+        observation_space: The base env's observation space for the agent.
+        action_space: The base env's action space for the agent.
+
+    Example:
+        >>> cfg = ACNOMDPConfig(cost=0.5).with_interface_defaults("measure")
+        >>> slot = AgentSlot("a_0", 0, cfg, "measure", spaces.Box(0.0, 9.0, (1,)),
+        ...                  spaces.Discrete(2))
+        >>> obs, info = slot.reset(0, np.array([1.0], np.float32), {})
+        >>> slot.decide(1)  # control 1, don't measure
+        1
+        >>> slot.pay(3.0, done=False)  # the base reward is withheld, c is paid
+        True
+        >>> obs, reward, info = slot.close(None, None)
+        >>> obs, reward, info["measured"]
+        (array([1., 0.], dtype=float32), 0.5, False)
+    """
+
+    __slots__ = (
+        "acc",
+        "action_space",
+        "agent",
+        "codec",
+        "config",
+        "control",
+        "extrinsic",
+        "fmt",
+        "index",
+        "intrinsic",
+        "k",
+        "macro",
+        "measure",
+        "obs",
+        "observation_space",
+        "paid",
+        "pending",
+        "pre_first",
+        "pre_reward",
+        "rng",
+        "stale",
+        "step_rewards",
+        "steps_since",
+        "taken",
+    )
+
+    def __init__(
+        self,
+        agent: str,
+        index: int,
+        config: ACNOMDPConfig,
+        interface: Interface,
+        observation_space: spaces.Space[Any],
+        action_space: spaces.Space[Any],
+    ) -> None:
+        self.agent = agent
+        self.index = index
+        self.config = config
+        self.macro = interface == "macro"
+        self.acc = RewardAccountant(
+            config.cost, config.cost_model, config.reward_mode, one_step=not self.macro
+        )
+        try:
+            self.fmt = ObservationFormatter(
+                observation_space,
+                config.stale,
+                bool(config.obs_flag),
+                config.obs_mode,
+                config.noise_std,
+            )
+            self.codec: MeasureActionCodec | MacroActionCodec = (
+                MacroActionCodec(action_space, config.action_encoding, config.max_repeat)
+                if self.macro
+                else MeasureActionCodec(action_space, config.action_encoding)
+            )
+        except ValueError as e:
+            raise ValueError(f"agent {agent!r}: {e}") from None
+        #: The spaces the agent sees (cached: ``observation_space(agent)`` is this object).
+        self.observation_space = self.fmt.observation_space
+        self.action_space = self.codec.space
+        self.rng = np.random.default_rng()
+        self.control: Any = None
+        self.measure = True
+        self.k = 1
+        self.taken = 0
+        self.step_rewards: list[float] = []
+        self.paid = self.intrinsic = self.extrinsic = 0.0
+        self.pending = 0.0  # AEC: base reward since the last env step of this agent
+        self.pre_first = False  # AEC: no decision yet this episode
+        self.pre_reward = 0.0  # AEC: reward received before the first decision
+        self.obs: Any = None  # the observation last delivered
+        self.stale = False  # whether the agent's current observation is stale
+        self.steps_since = 0
+
+    # ---------------------------------------------------------------- episode
+    def reset(self, seed: int | None, obs: Any, base_info: Any) -> tuple[Any, dict[str, Any]]:
+        """Start an episode; return the measured, free reset observation and its info."""
+        if seed is not None:
+            self.rng = np.random.default_rng([seed, _RNG_SALT, self.index])
+        self.acc.reset()
+        self.fmt.reset(self.rng)
+        self.control = None
+        self.taken = 0
+        self.pending = self.pre_reward = 0.0
+        self.steps_since = 0
+        self.stale = False
+        return self.first_turn(obs, base_info)
+
+    def first_turn(self, obs: Any, base_info: Any) -> tuple[Any, dict[str, Any]]:
+        """The free, measured observation before the agent's first decision, and its info.
+
+        The reset observation; an AEC agent gets it again, fresh, at its first turn.
+        """
+        self.obs = self.fmt.fresh(obs)
+        info: dict[str, Any] = {
+            "measured": True,
+            "episode_measurements": 0,
+            "episode_decisions": 0,
+            "episode_env_steps": 0,
+        }
+        if self.macro:
+            info["needs_action"] = True
+        info["base_info"] = base_info
+        return self.obs, info
+
+    @property
+    def ground_truth(self) -> EpisodeGroundTruth:
+        """The agent's env-side truth (reward received before its first AEC turn included)."""
+        truth = self.acc.snapshot()
+        if not self.pre_reward:
+            return truth
+        pre = self.pre_reward
+        return dataclasses.replace(
+            truth,
+            extrinsic_return=truth.extrinsic_return + pre,
+            costed_return=truth.costed_return + pre,
+            extrinsic_paid=truth.extrinsic_paid + pre,
+        )
+
+    # --------------------------------------------------------------- decision
+    def decide(self, action: Any) -> Any:
+        """Open a decision: decode and validate ``action``; return the base control."""
+        try:
+            control, second = self.codec.decode(action)
+        except InvalidActionError as e:
+            raise InvalidActionError(f"agent {self.agent!r}: {e}") from None
+        if self.macro:
+            self.k = int(second)
+        else:
+            self.measure = bool(second)
+        self.control = control
+        self.taken = 0
+        self.step_rewards = []
+        self.paid = self.intrinsic = self.extrinsic = 0.0
+        return control
+
+    def validate(self, action: Any) -> None:
+        """Raise :class:`InvalidActionError` unless ``action`` is in the action space."""
+        try:
+            self.codec.decode(action)
+        except InvalidActionError as e:
+            raise InvalidActionError(f"agent {self.agent!r}: {e}") from None
+
+    @property
+    def open_unmeasured(self) -> bool:
+        """Whether the env step the agent is now in will end unmeasured (if not done)."""
+        if self.control is None:
+            return False
+        return self.taken + 1 < self.k if self.macro else not self.measure
+
+    def pay(self, r_ext: float, done: bool) -> bool:
+        """Account one env step of the open decision; return whether the decision closes."""
+        last = self.taken + 1 >= self.k if self.macro else True
+        measured = (last or done) if self.macro else self.measure
+        paid, intrinsic, extrinsic = self.acc.pay(r_ext, measured, done)
+        if not measured:
+            self.stale = True  # the state this step ended in is one the agent did not see
+        self.taken += 1
+        self.paid += paid
+        self.intrinsic += intrinsic
+        self.extrinsic += extrinsic
+        if self.macro:
+            self.step_rewards.append(paid)
+            return last or done
+        return True
+
+    def close(self, obs: Any, base_info: Any) -> tuple[Any, float, dict[str, Any]]:
+        """Close the decision: the observation, the reward paid and the info the agent gets.
+
+        ``obs`` and ``base_info`` are the base env's for the agent; they are used only if
+        the decision's last step was measured (pass ``None`` otherwise).
+        """
+        acc = self.acc
+        measured = self.macro or self.measure
+        if measured:
+            self.steps_since = 0
+            self.stale = False
+            self.obs = self.fmt.fresh(obs)
+        else:
+            self.steps_since += 1
+            self.stale = True
+            self.obs = self.fmt.stale(self.steps_since)
+        info: dict[str, Any] = {
+            "measured": measured,
+            "reward_intrinsic": self.intrinsic,
+            "reward_extrinsic": self.extrinsic,
+            "env_steps": self.taken,
+            "episode_measurements": acc.measurements,
+            "episode_decisions": acc.decisions,
+            "episode_env_steps": acc.env_steps,
+        }
+        if self.macro:
+            acc.end_decision(self.taken)
+            info["episode_decisions"] = acc.decisions
+            info["step_rewards"] = tuple(self.step_rewards)
+            info["repeat"] = self.k
+            info["needs_action"] = True
+        if measured:
+            info["base_info"] = base_info
+        paid = self.paid
+        self.control = None
+        return self.obs, paid, info
+
+    def running(self) -> tuple[Any, dict[str, Any]]:
+        """The observation and info of an agent whose macro step is still running.
+
+        The current state is unmeasured for it: the stale fill, flag off; reward 0.
+        """
+        acc = self.acc
+        self.stale = True
+        obs = self.fmt.stale(self.taken)
+        info: dict[str, Any] = {
+            "measured": False,
+            "reward_intrinsic": 0.0,
+            "reward_extrinsic": 0.0,
+            "env_steps": 0,
+            "episode_measurements": acc.measurements,
+            "episode_decisions": acc.decisions,
+            "episode_env_steps": acc.env_steps,
+            "needs_action": False,
+        }
+        return obs, info

@@ -1,0 +1,38 @@
+"""SISL pursuit (8 pursuers, local 7x7 views) with per-agent observation costs.
+
+Built like PettingZoo's own modules: ``env(**kwargs)`` gives the AEC version and
+``parallel_env(**kwargs)`` the Parallel one (also ``pettingzoo.make("aec" | "parallel",
+"acnomdp/pursuit_v0")`` once ``acnomdp_envs.multiagent`` is imported). Keywords: see
+:func:`acnomdp_envs.multiagent.tasks.make`; the base env and its protocol:
+``TASKS["pursuit_v0"]`` in :mod:`acnomdp_envs.multiagent.tasks`.
+
+Example:
+    >>> from acnomdp_envs.multiagent import pursuit_v0
+    >>> env = pursuit_v0.parallel_env(max_cycles=20)
+    >>> env.observation_space("pursuer_0").shape  # flag column: 7 -> 8
+    (7, 8, 3)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from acnomdp_envs.multiagent.aec import AECACNOMDPWrapper
+from acnomdp_envs.multiagent.parallel import ParallelACNOMDPWrapper
+from acnomdp_envs.multiagent.tasks import make
+
+TASK = "pursuit_v0"
+
+
+def env(**kwargs: Any) -> AECACNOMDPWrapper:
+    """The AEC version (agents act in turn)."""
+    out = make(TASK, "aec", **kwargs)
+    assert isinstance(out, AECACNOMDPWrapper)
+    return out
+
+
+def parallel_env(**kwargs: Any) -> ParallelACNOMDPWrapper:
+    """The Parallel version (all agents act at once)."""
+    out = make(TASK, "parallel", **kwargs)
+    assert isinstance(out, ParallelACNOMDPWrapper)
+    return out
