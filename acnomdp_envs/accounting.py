@@ -20,6 +20,7 @@ of the ground truth is part of what an agent receives.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from acnomdp_envs.config import COST_MODELS, REWARD_MODES, CostModel, RewardMode, check_choice
 
@@ -157,6 +158,31 @@ class RewardAccountant:
     def end_decision(self, env_steps: int) -> None:
         """Record that a (macro) decision took ``env_steps`` env steps."""
         self.decision_env_steps.append(env_steps)
+
+    def step_info(
+        self, measured: bool, intrinsic: float, extrinsic: float, env_steps: int
+    ) -> dict[str, Any]:
+        """The agent-visible info of a decision: what it paid and the episode's counts.
+
+        The counts are the running ones (call after the decision's :meth:`pay` and
+        :meth:`end_decision`); the wrappers add the base env's info (measured steps only)
+        and their own keys. Nothing of the ground truth is in it.
+
+        Example:
+            >>> acc = RewardAccountant(cost=0.5, cost_model="bonus", reward_mode="withhold")
+            >>> paid, intrinsic, extrinsic = acc.pay(2.0, measured=False, done=False)
+            >>> acc.step_info(False, intrinsic, extrinsic, 1)["episode_env_steps"]
+            1
+        """
+        return {
+            "measured": measured,
+            "reward_intrinsic": intrinsic,
+            "reward_extrinsic": extrinsic,
+            "env_steps": env_steps,
+            "episode_measurements": self.measurements,
+            "episode_decisions": self.decisions,
+            "episode_env_steps": self.env_steps,
+        }
 
     def pay(self, r_ext: float, measured: bool, done: bool) -> tuple[float, float, float]:
         """Account one env step; return ``(paid, intrinsic_paid, extrinsic_paid)``.

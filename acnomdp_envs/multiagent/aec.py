@@ -8,7 +8,8 @@ ends): ``observe(agent)`` between them returns the observation it was last given
 no other agent's move reveals anything to it. The reward of a decision is paid, as
 one amount, in the ``rewards`` of the step at which its next turn comes (PettingZoo's
 ``last()`` then returns it); rewards an agent receives before its first decision
-(its reset observation is free) are paid unchanged.
+(its reset observation is free) are paid unchanged, and its ground truth logs them with
+its first env step.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import Any
 import gymnasium as gym
 from pettingzoo.utils.wrappers import BaseWrapper  # type: ignore[import-untyped]
 
-from acnomdp_envs.multiagent.agents import AgentSlot
+from acnomdp_envs.multiagent.agents import AgentSlot, copy_observation
 from acnomdp_envs.multiagent.core import MultiAgentCore
 
 
@@ -32,7 +33,9 @@ class AECACNOMDPWrapper(MultiAgentCore, BaseWrapper):  # type: ignore[misc]
     """Base class of :class:`AECMeasureWrapper` and :class:`AECMacroWrapper`.
 
     Takes the same arguments as
-    :class:`~acnomdp_envs.multiagent.ParallelACNOMDPWrapper`. ``metadata
+    :class:`~acnomdp_envs.multiagent.ParallelACNOMDPWrapper` (``env``, ``cost``,
+    ``expose_state`` and the per-agent keywords of
+    :data:`~acnomdp_envs.multiagent.agents.PER_AGENT_DEFAULTS`). ``metadata
     ["is_parallelizable"]`` is ``False``: wrap the Parallel env with the Parallel
     wrapper instead of converting this one.
 
@@ -43,37 +46,9 @@ class AECACNOMDPWrapper(MultiAgentCore, BaseWrapper):  # type: ignore[misc]
         True
     """
 
-    def __init__(
-        self,
-        env: Any,
-        cost: Any,
-        *,
-        cost_model: Any = "bonus",
-        reward_mode: Any = "withhold",
-        stale: Any = "last",
-        noise_std: Any = 0.1,
-        obs_flag: Any = None,
-        obs_mode: Any = "array",
-        action_encoding: Any = "flat",
-        max_repeat: Any = 3,
-        expose_state: bool = False,
-    ) -> None:
+    def __init__(self, env: Any, cost: Any, *, expose_state: bool = False, **kwargs: Any) -> None:
         BaseWrapper.__init__(self, env)
-        self._setup(
-            env,
-            cost,
-            expose_state,
-            {
-                "cost_model": cost_model,
-                "reward_mode": reward_mode,
-                "stale": stale,
-                "noise_std": noise_std,
-                "obs_flag": obs_flag,
-                "obs_mode": obs_mode,
-                "action_encoding": action_encoding,
-                "max_repeat": max_repeat,
-            },
-        )
+        self._setup(env, cost, expose_state, kwargs)
         self.metadata["is_parallelizable"] = False
         self.agents: list[str] = []
         self.rewards: dict[str, float] = {}
@@ -109,8 +84,7 @@ class AECACNOMDPWrapper(MultiAgentCore, BaseWrapper):  # type: ignore[misc]
     # -------------------------------------------------------------- observing
     def observe(self, agent: Any) -> Any:
         """The observation ``agent`` was last given (a copy): fresh or its stale fill."""
-        obs = self._slot(agent).obs
-        return obs.copy() if hasattr(obs, "copy") and not isinstance(obs, dict) else obs
+        return copy_observation(self._slot(agent).obs)
 
     def _state_withheld(self) -> bool:
         if self._departed_unmeasured:
@@ -145,9 +119,10 @@ class AECACNOMDPWrapper(MultiAgentCore, BaseWrapper):  # type: ignore[misc]
                 self._departed_unmeasured.add(agent)
             env.step(None)
         else:
-            self._departed_unmeasured.clear()
             slot = self._slots[agent]
-            control = slot.decide(action)
+            control = slot.decide(action)  # raises for a bad action: nothing changed yet
+            # The state moves on: agents that left unmeasured no longer hold it back.
+            self._departed_unmeasured.clear()
             if slot.pre_first:
                 # The free reset view ends with the first decision: what the agent saw
                 # at this turn is its last measured observation.
@@ -179,6 +154,7 @@ class AECACNOMDPWrapper(MultiAgentCore, BaseWrapper):  # type: ignore[misc]
         env = self.env
         slots = self._slots
         agents = env.agents
+        self._check_agents(agents)
         paid = dict.fromkeys(agents, 0.0)
         while True:
             for agent, r in env.rewards.items():
@@ -192,12 +168,19 @@ class AECACNOMDPWrapper(MultiAgentCore, BaseWrapper):  # type: ignore[misc]
                         slot.pending += r
             terms, truncs = env.terminations, env.truncations
             for agent in agents:
-                slot = slots[agent]
-                if slot.control is not None and (terms[agent] or truncs[agent]):
-                    slot.pay(slot.pending, True)
-                    slot.pending = 0.0
-                    self._close(agent, slot, paid)
+                if terms[agent] or truncs[agent]:
+                    slot = slots[agent]
+                    if slot.control is not None:
+                        slot.pay(slot.pending, bool(terms[agent]), bool(truncs[agent]))
+                        slot.pending = 0.0
+                        self._close(agent, slot, paid)
+                    elif not slot.done:  # ended before its first decision
+                        slot.finish(bool(terms[agent]), bool(truncs[agent]))
+                        if "needs_action" in self.infos.get(agent, {}):
+                            self.infos[agent]["needs_action"] = False
             selected = env.agent_selection
+            if not agents:  # every agent left (the selection may name one that did)
+                break
             slot = slots[selected]
             if slot.control is None:
                 if slot.pre_first and not (terms[selected] or truncs[selected]):
@@ -206,10 +189,11 @@ class AECACNOMDPWrapper(MultiAgentCore, BaseWrapper):  # type: ignore[misc]
                     )
                 break
             r_ext, slot.pending = slot.pending, 0.0
-            if slot.pay(r_ext, False):
+            if slot.pay(r_ext):
                 self._close(selected, slot, paid)
                 break
             env.step(slot.control)  # the macro step runs on
+            self._check_agents(env.agents)
         cumulative = self._cumulative_rewards
         self._cumulative_rewards = {a: cumulative.get(a, 0.0) + paid[a] for a in agents}
         self.rewards = paid

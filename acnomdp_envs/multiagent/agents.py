@@ -28,17 +28,22 @@ from acnomdp_envs.observations import ObservationFormatter
 #: Salt mixed into the reset seed (with the agent's index) for each agent's own RNG.
 _RNG_SALT = 0xAC0E_3A
 
-#: The per-agent keyword arguments and their defaults (``cost`` has none).
+#: The per-agent keyword arguments and their defaults: every field of
+#: :class:`~acnomdp_envs.config.ACNOMDPConfig` but ``cost`` (required, no default) and
+#: ``time_limit`` (a multi-agent episode lasts the base env's own ``max_cycles``).
 PER_AGENT_DEFAULTS: dict[str, Any] = {
-    "cost_model": "bonus",
-    "reward_mode": "withhold",
-    "stale": "last",
-    "noise_std": 0.1,
-    "obs_flag": None,
-    "obs_mode": "array",
-    "action_encoding": "flat",
-    "max_repeat": 3,
+    f.name: f.default
+    for f in dataclasses.fields(ACNOMDPConfig)
+    if f.name not in ("cost", "time_limit")
 }
+
+#: Why ``time_limit`` is refused (the wrappers and ``make`` raise ``ValueError``).
+TIME_LIMIT_MESSAGE = (
+    "time_limit does not apply to the multi-agent wrappers: an episode lasts as long as "
+    "the base env's own max_cycles; pass max_cycles=N (make(..., max_cycles=N) or "
+    "pong_v0.env(max_cycles=N) for the ready-made envs, the base env's own keyword "
+    "otherwise)"
+)
 
 _REQUIRED = object()
 
@@ -97,8 +102,12 @@ def agent_configs(
         >>> cfgs = agent_configs(["a_0", "b_0"], "measure", 1.0, reward_mode={"a_0": "defer"})
         >>> cfgs["a_0"].reward_mode, cfgs["b_0"].reward_mode, cfgs["b_0"].obs_flag
         ('defer', 'withhold', True)
+        >>> sorted(PER_AGENT_DEFAULTS)[:3]
+        ['action_encoding', 'cost_model', 'max_repeat']
     """
     check_choice("interface", interface, INTERFACES)
+    if "time_limit" in kwargs:
+        raise ValueError(TIME_LIMIT_MESSAGE)
     unknown = sorted(set(kwargs) - set(PER_AGENT_DEFAULTS))
     if unknown:
         raise TypeError(f"unexpected keyword arguments {unknown}")
@@ -149,7 +158,7 @@ class AgentSlot:
         >>> obs, info = slot.reset(0, np.array([1.0], np.float32), {})
         >>> slot.decide(1)  # control 1, don't measure
         1
-        >>> slot.pay(3.0, done=False)  # the base reward is withheld, c is paid
+        >>> slot.pay(3.0)  # not the episode's end: the base reward is withheld, c is paid
         True
         >>> obs, reward, info = slot.close(None, None)
         >>> obs, reward, info["measured"]
@@ -163,6 +172,7 @@ class AgentSlot:
         "codec",
         "config",
         "control",
+        "done",
         "extrinsic",
         "fmt",
         "index",
@@ -222,6 +232,7 @@ class AgentSlot:
         self.measure = True
         self.k = 1
         self.taken = 0
+        self.done = False  # whether the agent's episode has ended
         self.step_rewards: list[float] = []
         self.paid = self.intrinsic = self.extrinsic = 0.0
         self.pending = 0.0  # AEC: base reward since the last env step of this agent
@@ -240,6 +251,7 @@ class AgentSlot:
         self.fmt.reset(self.rng)
         self.control = None
         self.taken = 0
+        self.done = False
         self.pending = self.pre_reward = 0.0
         self.steps_since = 0
         self.stale = False
@@ -264,16 +276,32 @@ class AgentSlot:
 
     @property
     def ground_truth(self) -> EpisodeGroundTruth:
-        """The agent's env-side truth (reward received before its first AEC turn included)."""
+        """The agent's env-side truth, reward received before its first AEC turn included.
+
+        Such a reward is paid unchanged (the agent holds its free, measured reset view),
+        and logged with the agent's first env step (``step_extrinsic[0]``,
+        ``step_paid[0]``), so the per-step log always sums to ``extrinsic_return`` and
+        ``costed_return``. Until that step is logged (or if the agent's episode ends
+        before its first decision) the log holds it as one entry of its own, measured.
+        """
         truth = self.acc.snapshot()
-        if not self.pre_reward:
-            return truth
         pre = self.pre_reward
+        if not pre:
+            return truth
+        if truth.step_paid:
+            step_measured = truth.step_measured
+            step_extrinsic = (truth.step_extrinsic[0] + pre, *truth.step_extrinsic[1:])
+            step_paid = (truth.step_paid[0] + pre, *truth.step_paid[1:])
+        else:
+            step_measured, step_extrinsic, step_paid = (True,), (pre,), (pre,)
         return dataclasses.replace(
             truth,
             extrinsic_return=truth.extrinsic_return + pre,
             costed_return=truth.costed_return + pre,
             extrinsic_paid=truth.extrinsic_paid + pre,
+            step_measured=step_measured,
+            step_extrinsic=step_extrinsic,
+            step_paid=step_paid,
         )
 
     # --------------------------------------------------------------- decision
@@ -307,11 +335,18 @@ class AgentSlot:
             return False
         return self.taken + 1 < self.k if self.macro else not self.measure
 
-    def pay(self, r_ext: float, done: bool) -> bool:
-        """Account one env step of the open decision; return whether the decision closes."""
+    def pay(self, r_ext: float, terminated: bool = False, truncated: bool = False) -> bool:
+        """Account one env step of the open decision; return whether the decision closes.
+
+        ``terminated`` / ``truncated``: the step ended the agent's episode (recorded in
+        its ground truth, as the single-agent wrappers do).
+        """
+        done = terminated or truncated
         last = self.taken + 1 >= self.k if self.macro else True
         measured = (last or done) if self.macro else self.measure
         paid, intrinsic, extrinsic = self.acc.pay(r_ext, measured, done)
+        if done:
+            self.finish(terminated, truncated)
         if not measured:
             self.stale = True  # the state this step ended in is one the agent did not see
         self.taken += 1
@@ -323,11 +358,19 @@ class AgentSlot:
             return last or done
         return True
 
+    def finish(self, terminated: bool, truncated: bool) -> None:
+        """Record that the agent's episode ended (its ground truth's two flags)."""
+        acc = self.acc
+        acc.terminated = terminated
+        acc.truncated = truncated
+        self.done = True
+
     def close(self, obs: Any, base_info: Any) -> tuple[Any, float, dict[str, Any]]:
         """Close the decision: the observation, the reward paid and the info the agent gets.
 
         ``obs`` and ``base_info`` are the base env's for the agent; they are used only if
-        the decision's last step was measured (pass ``None`` otherwise).
+        the decision's last step was measured (pass ``None`` otherwise). A macro agent
+        whose episode has ended gets ``info["needs_action"] is False``.
         """
         acc = self.acc
         measured = self.macro or self.measure
@@ -339,21 +382,13 @@ class AgentSlot:
             self.steps_since += 1
             self.stale = True
             self.obs = self.fmt.stale(self.steps_since)
-        info: dict[str, Any] = {
-            "measured": measured,
-            "reward_intrinsic": self.intrinsic,
-            "reward_extrinsic": self.extrinsic,
-            "env_steps": self.taken,
-            "episode_measurements": acc.measurements,
-            "episode_decisions": acc.decisions,
-            "episode_env_steps": acc.env_steps,
-        }
         if self.macro:
             acc.end_decision(self.taken)
-            info["episode_decisions"] = acc.decisions
+        info = acc.step_info(measured, self.intrinsic, self.extrinsic, self.taken)
+        if self.macro:
             info["step_rewards"] = tuple(self.step_rewards)
             info["repeat"] = self.k
-            info["needs_action"] = True
+            info["needs_action"] = not self.done
         if measured:
             info["base_info"] = base_info
         paid = self.paid
@@ -365,17 +400,8 @@ class AgentSlot:
 
         The current state is unmeasured for it: the stale fill, flag off; reward 0.
         """
-        acc = self.acc
         self.stale = True
         obs = self.fmt.stale(self.taken)
-        info: dict[str, Any] = {
-            "measured": False,
-            "reward_intrinsic": 0.0,
-            "reward_extrinsic": 0.0,
-            "env_steps": 0,
-            "episode_measurements": acc.measurements,
-            "episode_decisions": acc.decisions,
-            "episode_env_steps": acc.env_steps,
-            "needs_action": False,
-        }
+        info = self.acc.step_info(False, 0.0, 0.0, 0)
+        info["needs_action"] = False
         return obs, info

@@ -16,6 +16,26 @@ from acnomdp_envs.multiagent.errors import (
     StateWithheldError,
     UnknownAgentError,
 )
+from acnomdp_envs.wrappers.base import copy_frame
+
+#: The only base-env attributes the wrappers forward (every other name the wrapper does
+#: not have itself raises ``AttributeError``): ``state_space`` and ``max_cycles``, static
+#: descriptions that carry no state, and the names the wrapper normally answers itself
+#: (its own ``metadata``, ``possible_agents`` and ``render_mode``, PettingZoo's
+#: ``num_agents``, ``max_num_agents`` and ``unwrapped`` properties), forwarded only
+#: where the wrapper cannot answer them (before its set-up has run).
+FORWARDED_ATTRIBUTES = frozenset(
+    {
+        "metadata",
+        "possible_agents",
+        "render_mode",
+        "max_num_agents",
+        "num_agents",
+        "unwrapped",
+        "state_space",
+        "max_cycles",
+    }
+)
 
 
 class MultiAgentCore:
@@ -32,6 +52,12 @@ class MultiAgentCore:
     * ``render()`` (``rgb_array``/``ansi``) returns the frame cached at the last moment
       the state was available (``expose_state=True``: the live frame); ``"human"``
       mode draws the base env for a person watching.
+
+    PettingZoo's base wrappers forward every public attribute to the base env (an AEC
+    env's ``observations``, a game's internal state): these forward only the names in
+    :data:`FORWARDED_ATTRIBUTES` and raise ``AttributeError`` for anything else the
+    wrapper does not have itself. Env-side code (an evaluation harness) reaches the
+    base env through ``env.unwrapped`` or ``env.env``.
 
     Example:
         >>> issubclass(MultiAgentCore, object)
@@ -75,6 +101,17 @@ class MultiAgentCore:
         self._cache_frames = self.render_mode not in (None, "human")
         self._frame: Any = None
         self._needs_reset = True
+
+    def __getattr__(self, name: str) -> Any:
+        """Forward only :data:`FORWARDED_ATTRIBUTES` to the base env (no state leaks)."""
+        if name in FORWARDED_ATTRIBUTES:
+            return getattr(self.env, name)
+        raise AttributeError(
+            f"{type(self).__name__} has no attribute {name!r}; it does not forward "
+            f"attributes to the base env (they may show state an agent did not measure), "
+            f"except {sorted(FORWARDED_ATTRIBUTES)}: use env.unwrapped.{name} in env-side "
+            f"code"
+        )
 
     # ----------------------------------------------------------------- spaces
     def _slot(self, agent: Any) -> AgentSlot:
@@ -132,8 +169,17 @@ class MultiAgentCore:
         """The frame of the last fully measured state (``"human"``: the base env draws)."""
         if not self._cache_frames or self.expose_state:
             return self.env.render()
-        frame = self._frame
-        return frame.copy() if isinstance(frame, np.ndarray) else frame
+        return copy_frame(self._frame)
+
+    def _check_agents(self, agents: Any) -> None:
+        """Raise :class:`UnknownAgentError` if the base env lists an agent we have no slot for."""
+        slots = self._slots
+        for agent in agents:
+            if agent not in slots:
+                raise UnknownAgentError(
+                    f"the base env added agent {agent!r}, which is not in possible_agents "
+                    f"{self.possible_agents}"
+                )
 
     def close(self) -> None:
         """Close the base env."""

@@ -8,7 +8,6 @@ import gymnasium as gym
 from pettingzoo.utils.wrappers import BaseParallelWrapper  # type: ignore[import-untyped]
 
 from acnomdp_envs.multiagent.core import MultiAgentCore
-from acnomdp_envs.multiagent.errors import UnknownAgentError
 
 StepReturn = tuple[
     dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict[str, Any]]
@@ -21,13 +20,17 @@ class ParallelACNOMDPWrapper(MultiAgentCore, BaseParallelWrapper):  # type: igno
     Args:
         env: A PettingZoo ``ParallelEnv`` with ``possible_agents``.
         cost: The measurement cost ``c``: one value, or a dict with a value per agent.
-        cost_model, reward_mode, stale, noise_std, obs_flag, obs_mode, action_encoding,
-        max_repeat: As for the single-agent wrappers
-            (:class:`~acnomdp_envs.config.ACNOMDPConfig`), each one value for all agents
-            or a dict ``{agent: value}`` (agents missing from it take the default).
         expose_state: Let ``state()`` return the global state even while some agent is
             unmeasured (an explicit opt-in for a centralised critic). Default ``False``:
             ``state()`` raises :class:`~acnomdp_envs.multiagent.StateWithheldError`.
+        **kwargs: The per-agent keywords, every field of
+            :class:`~acnomdp_envs.config.ACNOMDPConfig` but ``cost`` and ``time_limit``
+            (:data:`~acnomdp_envs.multiagent.agents.PER_AGENT_DEFAULTS`: ``cost_model``,
+            ``reward_mode``, ``stale``, ``noise_std``, ``obs_flag``, ``obs_mode``,
+            ``action_encoding``, ``max_repeat``), each one value for all agents or a
+            dict ``{agent: value}`` (agents missing from it take the default). An
+            episode's length is the base env's own (``max_cycles``): ``time_limit``
+            raises ``ValueError``.
 
     Example:
         >>> import pettingzoo
@@ -36,37 +39,9 @@ class ParallelACNOMDPWrapper(MultiAgentCore, BaseParallelWrapper):  # type: igno
         True
     """
 
-    def __init__(
-        self,
-        env: Any,
-        cost: Any,
-        *,
-        cost_model: Any = "bonus",
-        reward_mode: Any = "withhold",
-        stale: Any = "last",
-        noise_std: Any = 0.1,
-        obs_flag: Any = None,
-        obs_mode: Any = "array",
-        action_encoding: Any = "flat",
-        max_repeat: Any = 3,
-        expose_state: bool = False,
-    ) -> None:
+    def __init__(self, env: Any, cost: Any, *, expose_state: bool = False, **kwargs: Any) -> None:
         BaseParallelWrapper.__init__(self, env)
-        self._setup(
-            env,
-            cost,
-            expose_state,
-            {
-                "cost_model": cost_model,
-                "reward_mode": reward_mode,
-                "stale": stale,
-                "noise_std": noise_std,
-                "obs_flag": obs_flag,
-                "obs_mode": obs_mode,
-                "action_encoding": action_encoding,
-                "max_repeat": max_repeat,
-            },
-        )
+        self._setup(env, cost, expose_state, kwargs)
         self.agents: list[str] = []
         self._live: set[str] = set()
         self._unmeasured: list[str] = []
@@ -114,11 +89,7 @@ class ParallelACNOMDPWrapper(MultiAgentCore, BaseParallelWrapper):  # type: igno
         self._live = set(self.agents)
         if not self.agents:
             self._needs_reset = True
-        for agent in self.agents:
-            if agent not in self._slots:
-                raise UnknownAgentError(
-                    f"the base env added agent {agent!r}, which is not in possible_agents"
-                )
+        self._check_agents(self.agents)
         self._refresh_frame()
 
 
@@ -169,7 +140,7 @@ class ParallelMeasureWrapper(ParallelACNOMDPWrapper):
             slot = slots[agent]
             term = bool(terms.get(agent, False))
             trunc = bool(truncs.get(agent, False))
-            slot.pay(float(rewards.get(agent, 0.0)), term or trunc)
+            slot.pay(float(rewards.get(agent, 0.0)), term, trunc)
             if slot.measure:
                 obs, reward, info = slot.close(base_obs[agent], base_infos.get(agent, {}))
             else:
@@ -203,7 +174,8 @@ class ParallelMacroWrapper(ParallelACNOMDPWrapper):
       steps. An agent still mid-macro gets its stale fill (its view of the current
       state is unmeasured), reward ``0.0`` and ``info["needs_action"] is False``; its
       reward, the sum over its steps (``info["step_rewards"]``), arrives with the call
-      that ends its macro step.
+      that ends its macro step. An agent whose episode ends gets
+      ``info["needs_action"] is False`` too (it leaves ``agents``).
 
     Example:
         >>> import pettingzoo
@@ -259,8 +231,9 @@ class ParallelMacroWrapper(ParallelACNOMDPWrapper):
             base_obs, rewards, terms, truncs, base_infos = env_step(base_actions)
             closed: set[str] = set()
             for agent in live:
-                done = bool(terms.get(agent, False) or truncs.get(agent, False))
-                if slots[agent].pay(float(rewards.get(agent, 0.0)), done):
+                term = bool(terms.get(agent, False))
+                trunc = bool(truncs.get(agent, False))
+                if slots[agent].pay(float(rewards.get(agent, 0.0)), term, trunc):
                     closed.add(agent)
             if closed:
                 break

@@ -20,6 +20,7 @@ from pettingzoo.env_registry.exceptions import FailedToImport  # type: ignore[im
 from acnomdp_envs.config import INTERFACES, check_choice
 from acnomdp_envs.multiagent._derived_costs import DERIVED_COSTS
 from acnomdp_envs.multiagent.aec import AECACNOMDPWrapper, AECMacroWrapper, AECMeasureWrapper
+from acnomdp_envs.multiagent.agents import TIME_LIMIT_MESSAGE
 from acnomdp_envs.multiagent.parallel import (
     ParallelACNOMDPWrapper,
     ParallelMacroWrapper,
@@ -204,6 +205,7 @@ def make(
         **acnomdp_kwargs: The wrappers' other keywords (``cost_model``, ``reward_mode``,
             ``stale``, ``noise_std``, ``obs_flag``, ``obs_mode``, ``action_encoding``,
             ``max_repeat``, ``expose_state``), each one value or a dict per agent.
+            ``time_limit`` raises ``ValueError``: use ``max_cycles``.
 
     Example:
         >>> env = make("rps_v0", "parallel", cost=0.05)
@@ -212,6 +214,8 @@ def make(
     """
     if task not in TASKS:
         raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
+    if "time_limit" in acnomdp_kwargs:
+        raise ValueError(TIME_LIMIT_MESSAGE)
     check_choice("api", api, ("aec", "parallel"))
     check_choice("interface", interface, INTERFACES)
     spec = TASKS[task]

@@ -24,6 +24,11 @@ from acnomdp_envs.observations import ObservationFormatter
 _RNG_SALT = 0xAC0E
 
 
+def copy_frame(frame: Any) -> Any:
+    """A copy of a cached render frame that shares no array with the cache."""
+    return frame.copy() if isinstance(frame, np.ndarray) else frame
+
+
 class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorArgs):
     """Base class of :class:`MeasureWrapper` and :class:`MacroWrapper`.
 
@@ -152,8 +157,7 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         """
         if not self._cache_frames:
             return self.env.render()
-        frame = self._frame
-        return frame.copy() if isinstance(frame, np.ndarray) else frame
+        return copy_frame(self._frame)
 
     # ------------------------------------------------------------- helpers
     def _check_can_step(self) -> None:
@@ -180,16 +184,7 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
 
         ``base_info`` (the base env's own info) is included only for measured steps.
         """
-        acc = self._accountant
-        info: dict[str, Any] = {
-            "measured": measured,
-            "reward_intrinsic": intrinsic,
-            "reward_extrinsic": extrinsic,
-            "env_steps": env_steps,
-            "episode_measurements": acc.measurements,
-            "episode_decisions": acc.decisions,
-            "episode_env_steps": acc.env_steps,
-        }
+        info = self._accountant.step_info(measured, intrinsic, extrinsic, env_steps)
         if base_info is not None:
             info["base_info"] = base_info
         return info
