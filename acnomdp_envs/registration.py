@@ -11,6 +11,8 @@ from acnomdp_envs.defaults import TASKS, TaskDefaults
 from acnomdp_envs.wrappers import ACNOMDPWrapper, MacroWrapper, MeasureWrapper
 
 ENTRY_POINT = "acnomdp_envs.registration:make_acnomdp"
+#: The batched implementation ``gym.make_vec`` uses by default where one exists.
+VECTOR_ENTRY_POINT = "acnomdp_envs.vector.entry:make_acnomdp_vector"
 
 _INSTALL_HINT = {
     "atari": ("ale_py", "pip install 'acnomdp-envs[atari]'"),
@@ -85,6 +87,11 @@ def make_acnomdp(
     return env
 
 
+def has_batched_implementation(task: TaskDefaults) -> bool:
+    """Whether ``task`` has a batched ``vector_entry_point`` (CartPole and every ALE game)."""
+    return task.name == "CartPole" or task.extra == "atari"
+
+
 def register_envs() -> None:
     """Register every ``ACNOMDP-<Name>-v0`` id (idempotent; done on import)."""
     for task in TASKS.values():
@@ -93,6 +100,7 @@ def register_envs() -> None:
         gym.register(
             id=task.env_id,
             entry_point=ENTRY_POINT,
+            vector_entry_point=VECTOR_ENTRY_POINT if has_batched_implementation(task) else None,
             kwargs={
                 "task": task.name,
                 "interface": "measure",

@@ -295,3 +295,36 @@ def test_ground_truth_is_not_in_what_the_agent_receives() -> None:
         "episode_decisions",
         "episode_env_steps",
     }
+
+
+@pytest.mark.parametrize("interface", ["measure", "macro"])
+def test_ale_unmeasured_steps_skip_the_screen_and_change_nothing(interface: str) -> None:
+    """Blind ALE steps (no screen fetch) give exactly what full steps give."""
+    blind = gym.make("ACNOMDP-Pong-v0", interface=interface)
+    full = gym.make("ACNOMDP-Pong-v0", interface=interface)
+    assert blind.get_wrapper_attr("_observe_now") is not None  # Pong is stepped blind
+    wrapper = full.env.env  # OrderEnforcing -> PassiveEnvChecker -> the AC-NOMDP wrapper
+    wrapper._blind_step = wrapper.env.step  # force full steps on the reference env
+    wrapper._observe_now = None
+    rng = np.random.default_rng(0)
+    for env in (blind, full):
+        env.reset(seed=3)
+    for a in rng.integers(0, blind.action_space.n, 150).tolist():
+        out_blind, out_full = blind.step(a), full.step(a)
+        assert np.array_equal(out_blind[0], out_full[0])
+        assert out_blind[1:4] == out_full[1:4]
+        if out_blind[2] or out_blind[3]:
+            break
+    assert blind.get_wrapper_attr("ground_truth") == full.get_wrapper_attr("ground_truth")
+
+
+def test_macro_episode_end_inside_blind_steps_observes_the_final_state() -> None:
+    """If a blind (unobserved) step ends the episode, its final state is fetched."""
+    env = MacroWrapper(CountingEnv(length=2), cost=0.5, max_repeat=3)
+    base = env.env
+    env._blind_step = lambda a: (None, *base.step(a)[1:])
+    env._observe_now = lambda: np.array([base.t, -1], np.float32)
+    env.reset(seed=0)
+    obs, _, terminated, _, info = env.step(2 * 2)  # k=3, but the episode ends at step 2
+    assert terminated and info["env_steps"] == 2
+    assert obs.tolist() == [2.0, -1.0]  # from observe(), the state the episode ended in

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from acnomdp_envs.accounting import EpisodeGroundTruth, RewardAccountant
+from acnomdp_envs.blind import blind_stepper
 from acnomdp_envs.config import (
     ACNOMDPConfig,
     ActionEncoding,
@@ -103,6 +104,10 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         self._cache_frames = env.render_mode not in (None, "human")
         #: The base env's info of the most recent env step (env-side only).
         self.last_base_info: dict[str, Any] = {}
+        # Unmeasured steps skip building the observation where the base env allows it.
+        stepper = blind_stepper(env)
+        self._blind_step = stepper.step if stepper is not None else env.step
+        self._observe_now = stepper.observe if stepper is not None else None
         #: Set by the registry's entry point: ``spec`` is then the registered one.
         self._registered_spec = False
 

@@ -53,18 +53,29 @@ class MacroWrapper(ACNOMDPWrapper):
         if self._needs_reset:
             self._check_can_step()
         acc = self._accountant
-        env_step, pay, limit = self.env.step, acc.pay, self._time_limit
+        env_step, blind_step, pay, limit = (
+            self.env.step,
+            self._blind_step,
+            acc.pay,
+            self._time_limit,
+        )
         step_rewards: list[float] = []
         intrinsic = extrinsic = 0.0
         terminated = truncated = False
         obs: Any = None
         base_info: dict[str, Any] = {}
         for i in range(k):
-            obs, reward, terminated, truncated, base_info = env_step(control)
+            last = i == k - 1
+            # Steps 1..k-1 are never observed: skip their screen where the base allows it.
+            obs, reward, terminated, truncated, base_info = (env_step if last else blind_step)(
+                control
+            )
             if limit and acc.env_steps + 1 >= limit:
                 truncated = True
             done = bool(terminated or truncated)
-            paid, step_intrinsic, step_extrinsic = pay(float(reward), done or i == k - 1, done)
+            if done and not last and self._observe_now is not None:
+                obs = self._observe_now()  # the episode ended early: its end is measured
+            paid, step_intrinsic, step_extrinsic = pay(float(reward), done or last, done)
             step_rewards.append(paid)
             intrinsic += step_intrinsic
             extrinsic += step_extrinsic

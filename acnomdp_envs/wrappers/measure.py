@@ -61,7 +61,8 @@ class MeasureWrapper(ACNOMDPWrapper):
         if self._needs_reset:
             self._check_can_step()
         acc = self._accountant
-        obs, reward, terminated, truncated, base_info = self.env.step(control)
+        step = self.env.step if measure else self._blind_step  # no screen fetch if unseen
+        obs, reward, terminated, truncated, base_info = step(control)
         if self._time_limit and acc.env_steps + 1 >= self._time_limit:
             truncated = True
         paid, intrinsic, extrinsic = self._pay(float(reward), measure, terminated or truncated)

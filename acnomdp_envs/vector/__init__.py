@@ -1,0 +1,44 @@
+"""Vectorised AC-NOMDP envs: the layer over any vector env, and batched base envs.
+
+* :class:`ACNOMDPVectorWrapper`: the AC-NOMDP layer (both interfaces, every cost model,
+  reward mode, stale fill and flag) over a Gymnasium vector env, NEXT_STEP autoreset.
+* :class:`CartPoleBatchVectorEnv` (over Gymnasium's CartPoleVectorEnv) and
+  :class:`AtariBatchVectorEnv` (over ale-py's AtariVectorEnv, imported lazily): batched
+  base envs whose sub-envs can wait (:class:`PausableVectorEnv`).
+* :func:`make_acnomdp_vector`: the ``vector_entry_point`` of ``gym.make_vec``.
+* :class:`BatchAccountant`, :class:`BatchObservationFormatter`, the batched codecs: the
+  array forms of the core's accountant, formatter and codecs.
+
+Example:
+    >>> import gymnasium as gym
+    >>> import acnomdp_envs
+    >>> envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=8)  # the batched CartPole
+    >>> obs, info = envs.reset(seed=0)
+    >>> obs.shape, type(envs).__name__
+    ((8, 5), 'ACNOMDPVectorWrapper')
+"""
+
+from acnomdp_envs.vector.accounting import BatchAccountant
+from acnomdp_envs.vector.actions import BatchMacroCodec, BatchMeasureCodec
+from acnomdp_envs.vector.atari import ATARI_VECTOR_PROTOCOL, AtariBatchVectorEnv
+from acnomdp_envs.vector.cartpole import CartPoleBatchVectorEnv
+from acnomdp_envs.vector.entry import make_acnomdp_vector
+from acnomdp_envs.vector.observations import BatchObservationFormatter
+from acnomdp_envs.vector.protocol import PausableVectorEnv
+from acnomdp_envs.vector.streams import StreamPool
+from acnomdp_envs.vector.wrapper import ACNOMDPVectorWrapper, ground_truths
+
+__all__ = [
+    "ATARI_VECTOR_PROTOCOL",
+    "ACNOMDPVectorWrapper",
+    "AtariBatchVectorEnv",
+    "BatchAccountant",
+    "BatchMacroCodec",
+    "BatchMeasureCodec",
+    "BatchObservationFormatter",
+    "CartPoleBatchVectorEnv",
+    "PausableVectorEnv",
+    "StreamPool",
+    "ground_truths",
+    "make_acnomdp_vector",
+]

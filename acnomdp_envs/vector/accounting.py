@@ -1,0 +1,262 @@
+"""Batched reward accounting: the core payment table over a batch of sub-envs.
+
+:class:`BatchAccountant` pays one env step of every (or every active) sub-env with a
+handful of numpy operations. It applies the table of :mod:`acnomdp_envs.accounting`
+written in array form; ``tests/test_vector.py`` checks it equal to the core
+:class:`~acnomdp_envs.accounting.RewardAccountant` on random sequences (Hypothesis).
+
+The env-side ground truth is *not* a second implementation: the accountant keeps only
+a compact per-step log (measured bits and true rewards, by reference, one row per vector
+step) and :meth:`BatchAccountant.snapshot` replays a sub-env's episode through the core
+``RewardAccountant``. Rows no live episode needs are dropped as episodes end, so memory
+stays bounded by the longest live episode, not by the run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from acnomdp_envs.accounting import EpisodeGroundTruth, RewardAccountant
+from acnomdp_envs.config import COST_MODELS, REWARD_MODES, CostModel, RewardMode, check_choice
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
+
+#: Log rows kept before the accountant first tries to drop finished episodes' rows.
+_TRIM_START = 1024
+
+
+class BatchAccountant:
+    """The payment table and the episode counters of ``num_envs`` sub-envs at once.
+
+    Args:
+        num_envs: Number of sub-envs.
+        cost: The measurement cost ``c``.
+        cost_model: ``"bonus"`` or ``"penalty"``.
+        reward_mode: ``"withhold"``, ``"defer"`` or ``"reveal"``.
+        one_step: Every decision is one env step (measure interface); otherwise
+            decisions are recorded with :meth:`end_decisions`.
+
+    The arrays ``measurements``, ``env_steps`` and ``decisions`` are the running counts
+    of the current episode of each sub-env; ``terminated``/``truncated`` say how a
+    finished episode ended. ``pay`` keeps a reference to ``r``: pass an array you own.
+
+    Example:
+        >>> acc = BatchAccountant(2, cost=1.1, cost_model="bonus", reward_mode="defer")
+        >>> r = np.array([1.0, 1.0])
+        >>> paid, intrinsic, extrinsic = acc.pay(r, np.array([False, True]), np.zeros(2, bool))
+        >>> paid.tolist()
+        [1.1, 1.0]
+        >>> paid, *_ = acc.pay(r.copy(), np.array([True, True]), np.zeros(2, bool))
+        >>> paid.tolist()  # sub-env 0 is paid the reward it deferred
+        [2.0, 1.0]
+        >>> acc.snapshot(0).costed_return, acc.snapshot(0).measurements
+        (3.1, 1)
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        cost: float,
+        cost_model: CostModel,
+        reward_mode: RewardMode,
+        one_step: bool = True,
+    ) -> None:
+        check_choice("cost_model", cost_model, COST_MODELS)
+        check_choice("reward_mode", reward_mode, REWARD_MODES)
+        self.num_envs = int(num_envs)
+        self.cost = float(cost)
+        self.cost_model: CostModel = cost_model
+        self.reward_mode: RewardMode = reward_mode
+        self.one_step = one_step
+        bonus = cost_model == "bonus"
+        # The same two constants the core accountant pays.
+        self._unmeasured_intrinsic = self.cost if bonus else 0.0
+        self._measured_intrinsic = 0.0 if bonus else -self.cost
+        self._mode = REWARD_MODES.index(reward_mode)  # 0 withhold, 1 defer, 2 reveal
+        n = self.num_envs
+        self.deferred: FloatArray = np.zeros(n)
+        # One int64 array for every per-episode count, so a reset zeroes them in one
+        # operation: rows measurements, env_steps, decisions, first log row (global).
+        self._counts: IntArray = np.zeros((4, n), np.int64)
+        self._fresh = np.zeros((4, 1), np.int64)  # the column a new episode starts with
+        #: Per sub-env, the running counts of its current episode (views).
+        self.measurements: IntArray = self._counts[0]
+        self.env_steps: IntArray = self._counts[1]
+        self.decisions: IntArray = self._counts[2]
+        self._start: IntArray = self._counts[3]
+        #: How each sub-env's latest step (or decision) ended its episode, if it did.
+        self.terminated: BoolArray = np.zeros(n, np.bool_)
+        self.truncated: BoolArray = np.zeros(n, np.bool_)
+        # The log: one row per (inner) vector step; `_base` is the global index of the
+        # first kept row, `_start[i]` the global row where sub-env i's episode began.
+        self._log_measured: list[BoolArray] = []
+        self._log_reward: list[FloatArray] = []
+        self._log_active: list[BoolArray | None] = []
+        self._decision_row: list[int] = []
+        self._decision_taken: list[IntArray] = []
+        self._base = 0
+        self._trim_at = _TRIM_START
+
+    # ------------------------------------------------------------------ paying
+    @property
+    def log_rows(self) -> int:
+        """Log rows currently kept (bounded by the longest live episode)."""
+        return len(self._log_measured)
+
+    def pay(
+        self, r: FloatArray, measured: BoolArray, done: BoolArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Every sub-env takes one env step; return ``(paid, intrinsic, extrinsic)``.
+
+        Args:
+            r: The true extrinsic rewards (float64; kept by reference in the log).
+            measured: Whether each step's next state is measured.
+            done: Whether each step ended its episode.
+        """
+        self.env_steps += 1
+        self.measurements += measured
+        intrinsic = np.where(measured, self._measured_intrinsic, self._unmeasured_intrinsic)
+        mode = self._mode
+        if mode == 0:  # withhold: paid when measured or at the episode's end
+            extrinsic = np.where(measured | done, r, 0.0)
+        elif mode == 2:  # reveal: always paid (nothing is ever deferred)
+            extrinsic = r.copy()
+        else:  # defer: held until the next measured step or the episode's end
+            pay_now = measured | done
+            extrinsic = np.where(pay_now, r + self.deferred, 0.0)
+            self.deferred = np.where(pay_now, 0.0, self.deferred + r)
+        self._log_measured.append(measured.copy())
+        self._log_reward.append(r)
+        self._log_active.append(None)
+        return intrinsic + extrinsic, intrinsic, extrinsic
+
+    def pay_active(
+        self, r: FloatArray, measured: BoolArray, done: BoolArray, active: BoolArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Only the ``active`` sub-envs take an env step; the others pay 0 and keep state.
+
+        ``measured`` and ``done`` must be False outside ``active``.
+        """
+        self.env_steps += active
+        self.measurements += measured
+        intrinsic = np.where(
+            measured,
+            self._measured_intrinsic,
+            np.where(active, self._unmeasured_intrinsic, 0.0),
+        )
+        r = np.where(active, r, 0.0)
+        mode = self._mode
+        pay_now = measured | done
+        if mode == 0:
+            extrinsic = np.where(pay_now, r, 0.0)
+        elif mode == 2:
+            extrinsic = r.copy()
+        else:
+            extrinsic = np.where(pay_now, r + self.deferred, 0.0)
+            self.deferred = np.where(
+                pay_now, 0.0, np.where(active, self.deferred + r, self.deferred)
+            )
+        self._log_measured.append(measured.copy())
+        self._log_reward.append(r)
+        self._log_active.append(active.copy())
+        return intrinsic + extrinsic, intrinsic, extrinsic
+
+    def end_decisions(self, taken: IntArray, deciding: BoolArray) -> None:
+        """Record one macro decision (after its steps were paid): ``taken[i]`` env steps."""
+        self.decisions += deciding
+        self._decision_row.append(self._base + len(self._log_measured))
+        self._decision_taken.append(np.where(deciding, taken, 0))
+
+    def set_flags(self, terminated: BoolArray, truncated: BoolArray) -> None:
+        """Record how the latest step (or decision) ended each sub-env's episode, if it did.
+
+        Called every step: a sub-env whose episode ended keeps its flags until the
+        NEXT_STEP reset, whose step has both flags False.
+        """
+        self.terminated = terminated.copy()
+        self.truncated = truncated.copy()
+
+    # ---------------------------------------------------------------- episodes
+    def start_episodes(self, rows: BoolArray, before_reset_step: bool = False) -> None:
+        """New episodes for ``rows``: zero their counts, forget their logged steps.
+
+        With ``before_reset_step`` the rows' counts start at -1 and their log after the
+        next row: the NEXT_STEP reset step about to be paid (measured, reward 0) brings
+        the counts to 0 and is not part of the new episode.
+        """
+        fresh = self._fresh
+        fresh[3, 0] = self._base + len(self._log_measured) + before_reset_step
+        fresh[:2, 0] = -1 if before_reset_step else 0
+        np.copyto(self._counts, fresh, where=rows)
+        if self._mode == 1:
+            np.copyto(self.deferred, 0.0, where=rows)
+        if len(self._log_measured) >= self._trim_at:
+            self._trim()
+
+    def reset(self) -> None:
+        """New episodes for every sub-env, and an empty log."""
+        self._log_measured.clear()
+        self._log_reward.clear()
+        self._log_active.clear()
+        self._decision_row.clear()
+        self._decision_taken.clear()
+        self._base = 0
+        self._trim_at = _TRIM_START
+        self.terminated = np.zeros(self.num_envs, np.bool_)
+        self.truncated = np.zeros(self.num_envs, np.bool_)
+        self.start_episodes(np.ones(self.num_envs, np.bool_))
+
+    def _trim(self) -> None:
+        """Drop the log rows that no live episode needs any more."""
+        cut = int(self._start.min()) - self._base
+        if cut > 0:
+            del self._log_measured[:cut], self._log_reward[:cut], self._log_active[:cut]
+            self._base += cut
+            first = self._base
+            keep = next(
+                (j for j, row in enumerate(self._decision_row) if row > first),
+                len(self._decision_row),
+            )
+            del self._decision_row[:keep], self._decision_taken[:keep]
+        self._trim_at = max(_TRIM_START, 2 * len(self._log_measured))
+
+    # ------------------------------------------------------------------ truth
+    def episode_steps(self, i: int) -> tuple[list[bool], list[float]]:
+        """Sub-env ``i``'s logged steps this episode: ``(measured, true reward)`` lists."""
+        first = int(self._start[i]) - self._base
+        measured: list[bool] = []
+        rewards: list[float] = []
+        for m, r, a in zip(
+            self._log_measured[first:],
+            self._log_reward[first:],
+            self._log_active[first:],
+            strict=True,
+        ):
+            if a is None or a[i]:
+                measured.append(bool(m[i]))
+                rewards.append(float(r[i]))
+        return measured, rewards
+
+    def snapshot(self, i: int) -> EpisodeGroundTruth:
+        """The ground truth of sub-env ``i``'s current (or just finished) episode.
+
+        Replays the logged steps through the core :class:`RewardAccountant`, so the
+        truth follows the core's payment table by construction.
+        """
+        acc = RewardAccountant(self.cost, self.cost_model, self.reward_mode, self.one_step)
+        measured, rewards = self.episode_steps(i)
+        ended = bool(self.terminated[i] or self.truncated[i])
+        last = len(rewards) - 1
+        for t, (m, r) in enumerate(zip(measured, rewards, strict=True)):
+            acc.pay(r, m, ended and t == last)
+        if not self.one_step:
+            start = int(self._start[i])
+            for row, taken in zip(self._decision_row, self._decision_taken, strict=True):
+                if row > start and taken[i] > 0:  # decisions that ended in this episode
+                    acc.end_decision(int(taken[i]))
+        acc.terminated = bool(self.terminated[i])
+        acc.truncated = bool(self.truncated[i])
+        return acc.snapshot()

@@ -1,0 +1,462 @@
+"""The AC-NOMDP layer over a Gymnasium vector env, both interfaces, NEXT_STEP autoreset.
+
+:class:`ACNOMDPVectorWrapper` gives every sub-env of a vector env the semantics of
+:class:`~acnomdp_envs.MeasureWrapper` / :class:`~acnomdp_envs.MacroWrapper`: the same
+action encodings (batched), payment table, stale fills, flag, counts and info keys,
+laid out as ``SyncVectorEnv`` lays out the infos of single envs (``key`` plus a ``_key``
+mask). ``gym.make_vec(id, vectorization_mode="sync")`` runs one single-env wrapper per
+sub-env; this layer is what ``"vector_entry_point"`` builds over a batched base env,
+and it wraps any vector env by hand.
+
+**Autoreset** is Gymnasium's default NEXT_STEP mode. The step after a sub-env's episode
+ends resets it: its action is ignored, it returns the reset observation (measured, free:
+reward 0, no flags, counts 0) and an info with only the keys a single env's ``reset``
+has (``reward_*``, ``env_steps``, ``step_rewards`` and ``repeat`` are masked out). The
+accountant's log and the episode counts of that sub-env start afresh.
+
+**Macro steps with different k.** Sub-envs that finish their ``k`` steps (or whose
+episode ends first) *wait*: the layer runs ``max(k)`` batched steps and each batched step
+advances only the sub-envs still inside their macro action
+(:meth:`~acnomdp_envs.vector.PausableVectorEnv.step_active`). A batched numpy step costs
+about the same for 1 or 64 active sub-envs, so waiting costs ``max(k)`` batched steps,
+where stepping sub-envs individually would cost a Python-level step per sub-env and env
+step. The macro interface, and a ``time_limit`` of the layer's own, therefore need a
+:class:`~acnomdp_envs.vector.PausableVectorEnv` base (this package's batched CartPole and
+Atari envs); over a plain vector env use ``vectorization_mode="sync"``.
+
+**Unmeasured sub-envs copy nothing**: only measured rows are fetched from the base
+(``observe``) or copied from its observation batch.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import numpy.typing as npt
+from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
+
+from acnomdp_envs.accounting import EpisodeGroundTruth
+from acnomdp_envs.actions import MacroActionCodec, MeasureActionCodec
+from acnomdp_envs.config import (
+    ACNOMDPConfig,
+    ActionEncoding,
+    CostModel,
+    Interface,
+    ObsMode,
+    RewardMode,
+    StaleFill,
+)
+from acnomdp_envs.vector.accounting import BatchAccountant
+from acnomdp_envs.vector.actions import BatchMacroCodec, BatchMeasureCodec
+from acnomdp_envs.vector.cartpole import _sub_env_seeds
+from acnomdp_envs.vector.info import merge_rows, readonly, visible_rows
+from acnomdp_envs.vector.observations import BatchObservationFormatter
+from acnomdp_envs.vector.protocol import PausableVectorEnv
+from acnomdp_envs.wrappers.base import _RNG_SALT
+
+BoolArray = npt.NDArray[np.bool_]
+FloatArray = npt.NDArray[np.float64]
+
+
+class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
+    """Adds the AC-NOMDP layer to every sub-env of a vector env.
+
+    Args:
+        env: A vector env in NEXT_STEP autoreset mode. The macro interface and
+            ``time_limit`` need a :class:`~acnomdp_envs.vector.PausableVectorEnv`.
+        cost: The measurement cost ``c``.
+        interface: ``"measure"`` or ``"macro"``.
+        **kwargs: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field
+            (``cost_model``, ``reward_mode``, ``stale``, ``noise_std``, ``obs_flag``,
+            ``obs_mode``, ``action_encoding``, ``max_repeat``, ``time_limit``).
+
+    Sub-env ``i`` of ``reset(seed=s)`` draws its stale fills from the generator a single
+    env reset with ``s + i`` uses. The env-side truth is :attr:`ground_truth` (one
+    :class:`~acnomdp_envs.EpisodeGroundTruth` per sub-env) and :attr:`last_base_info`;
+    neither is in what the agent receives.
+
+    Example:
+        >>> from acnomdp_envs.vector import CartPoleBatchVectorEnv
+        >>> envs = ACNOMDPVectorWrapper(CartPoleBatchVectorEnv(3, None), cost=1.1, time_limit=200)
+        >>> envs.action_space, envs.single_observation_space.shape
+        (MultiDiscrete([4 4 4]), (5,))
+        >>> obs, info = envs.reset(seed=0)
+        >>> obs, reward, terminated, truncated, info = envs.step(np.array([0, 2, 3]))
+        >>> reward.tolist(), obs[:, -1].tolist(), info["measured"].tolist()
+        ([1.1, 1.0, 1.0], [0.0, 1.0, 1.0], [False, True, True])
+        >>> envs.ground_truth[0].costed_return
+        1.1
+    """
+
+    def __init__(
+        self,
+        env: VectorEnv,  # type: ignore[type-arg]
+        cost: float,
+        *,
+        interface: Interface = "measure",
+        cost_model: CostModel = "bonus",
+        reward_mode: RewardMode = "withhold",
+        stale: StaleFill = "last",
+        noise_std: float = 0.1,
+        obs_flag: bool | None = None,
+        obs_mode: ObsMode = "array",
+        action_encoding: ActionEncoding = "flat",
+        max_repeat: int = 3,
+        time_limit: int | None = None,
+    ) -> None:
+        super().__init__(env)
+        self.config = ACNOMDPConfig(
+            cost=cost,
+            cost_model=cost_model,
+            reward_mode=reward_mode,
+            stale=stale,
+            noise_std=noise_std,
+            obs_flag=obs_flag,
+            obs_mode=obs_mode,
+            action_encoding=action_encoding,
+            max_repeat=max_repeat,
+            time_limit=time_limit,
+        ).with_interface_defaults(interface)
+        cfg = self.config
+        self.interface: Interface = interface
+        mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        if AutoresetMode(mode) != AutoresetMode.NEXT_STEP:
+            raise ValueError(
+                f"the AC-NOMDP vector layer needs a NEXT_STEP autoreset vector env; {env} "
+                f"uses {mode!r}"
+            )
+        self._pausable = isinstance(env, PausableVectorEnv)
+        if not self._pausable and (interface == "macro" or cfg.time_limit):
+            what = "the macro interface" if interface == "macro" else "time_limit"
+            raise ValueError(
+                f"{what} needs a base vector env whose sub-envs can wait "
+                f"(acnomdp_envs.vector.PausableVectorEnv); {env} is not one. Use "
+                f"gym.make_vec(..., vectorization_mode='sync'), one single-env wrapper per "
+                f"sub-env, or put the time limit in the base env (it counts env steps)."
+            )
+        n = self.num_envs
+        self._codec: BatchMeasureCodec | BatchMacroCodec
+        if interface == "measure":
+            self._codec = BatchMeasureCodec(
+                MeasureActionCodec(env.single_action_space, cfg.action_encoding), n
+            )
+        else:
+            self._codec = BatchMacroCodec(
+                MacroActionCodec(env.single_action_space, cfg.action_encoding, cfg.max_repeat), n
+            )
+        self.single_action_space = self._codec.single_space
+        self.action_space = self._codec.space
+        self._formatter = BatchObservationFormatter(
+            env.single_observation_space,
+            cfg.stale,
+            bool(cfg.obs_flag),
+            cfg.obs_mode,
+            cfg.noise_std,
+            n,
+        )
+        self.single_observation_space = self._formatter.single_observation_space
+        self.observation_space = self._formatter.observation_space
+        self._accountant = BatchAccountant(
+            n, cfg.cost, cfg.cost_model, cfg.reward_mode, one_step=interface == "measure"
+        )
+        self.metadata = {**env.metadata, "autoreset_mode": AutoresetMode.NEXT_STEP}
+        self._limit = cfg.time_limit or 0
+        self._limit_last = np.int64(self._limit - 1)
+        self._penalty = cfg.cost_model == "penalty"
+        self._rngs = [np.random.default_rng() for _ in range(n)]
+        self._prev_done: BoolArray = np.zeros(n, np.bool_)
+        self._any_reset = False
+        self._since = np.zeros(n, np.int64)
+        self._no_rows = bytes(n)  # mask.tobytes() of an all-False mask: a cheap any()
+        self._all = readonly(np.ones(n, np.bool_))
+        self._ones = readonly(np.ones(n, np.int64))
+        self._needs_reset = True
+        self._cache_frames = env.render_mode not in (None, "human")
+        self._frames: list[Any] = [None] * n
+        #: The base env's info of the most recent vector step (env-side only).
+        self.last_base_info: dict[str, Any] = {}
+
+    # ------------------------------------------------------------------ truth
+    @property
+    def ground_truth(self) -> tuple[EpisodeGroundTruth, ...]:
+        """Per sub-env, the truth of its current (or just finished) episode."""
+        return tuple(self._accountant.snapshot(i) for i in range(self.num_envs))
+
+    def episode_ground_truth(self, i: int) -> EpisodeGroundTruth:
+        """The truth of sub-env ``i``'s current (or just finished) episode."""
+        return self._accountant.snapshot(i)
+
+    # ------------------------------------------------------------------ reset
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Reset every sub-env; every reset observation is measured and free."""
+        if options and "reset_mask" in options:
+            raise ValueError(
+                "the AC-NOMDP vector layer resets every sub-env (NEXT_STEP autoreset does the "
+                "rest); options['reset_mask'] is not supported"
+            )
+        obs, base_info = self.env.reset(seed=seed, options=options)  # type: ignore[arg-type]
+        n = self.num_envs
+        fmt = self._formatter
+        for i, s in enumerate(_sub_env_seeds(seed, n)):
+            if s is not None:
+                self._rngs[i] = np.random.default_rng([s, _RNG_SALT])
+                fmt.set_rng(i, self._rngs[i])
+        fmt.start_episodes(np.ones(n, np.bool_))
+        self._accountant.reset()
+        everything = np.ones(n, np.bool_)
+        fmt.write(np.asarray(obs), everything)
+        self._prev_done = np.zeros(n, np.bool_)
+        self._any_reset = False
+        self._since = np.zeros(n, np.int64)
+        self._needs_reset = False
+        self.last_base_info = base_info
+        self._cache(everything)
+        zeros = np.zeros(n, np.int64)
+        info = {
+            "measured": everything,
+            "_measured": self._all,
+            "episode_measurements": zeros,
+            "_episode_measurements": self._all,
+            "episode_decisions": zeros.copy(),
+            "_episode_decisions": self._all,
+            "episode_env_steps": zeros.copy(),
+            "_episode_env_steps": self._all,
+            "base_info": visible_rows(base_info, everything),
+            "_base_info": self._all,
+        }
+        return fmt.build(everything, self._since), info
+
+    # ------------------------------------------------------------------- step
+    def step(self, actions: Any) -> tuple[Any, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
+        """One decision per sub-env (see the class docstring for autoreset and macro)."""
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("step() called before reset(); call reset()")
+        if self.interface == "measure":
+            return self._step_measure(actions)
+        return self._step_macro(actions)
+
+    def _step_measure(
+        self, actions: Any
+    ) -> tuple[Any, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
+        # The hot path: kept flat on purpose (see tests/benchmarks/test_vector_speed.py).
+        measured: BoolArray
+        control, measured = self._codec.decode(actions)  # type: ignore[assignment]
+        any_reset = self._any_reset
+        if any_reset:
+            resets = self._prev_done
+            measured = measured | resets
+        env = self.env
+        fmt = self._formatter
+        if self._pausable:
+            rew, terminated, truncated, base_info = env.step_active(control, None)  # type: ignore[attr-defined]
+            env.observe(measured, fmt.last)  # type: ignore[attr-defined]
+        else:
+            obs, rew, terminated, truncated, base_info = env.step(control)
+            fmt.write(np.asarray(obs), measured)
+        r = np.asarray(rew).astype(np.float64)
+        acc = self._accountant
+        if any_reset:
+            # The reset rows' counts start at -1: this (reset) step brings them to 0.
+            acc.start_episodes(resets, before_reset_step=True)
+        if self._limit:
+            hit = acc.env_steps >= self._limit_last  # this step is the limit's last
+            if hit.tobytes() != self._no_rows:
+                truncated = truncated | hit
+                env.end_episodes(hit)  # type: ignore[attr-defined]
+        done = terminated | truncated
+        paid, intrinsic, extrinsic = acc.pay(r, measured, done)
+        if any_reset:
+            # A NEXT_STEP reset pays nothing: its reward is 0 and nothing is deferred past
+            # an episode's end, so only the penalty model's measured cost needs undoing.
+            if self._penalty:
+                paid[resets] = 0.0
+                intrinsic[resets] = 0.0
+            fmt.start_episodes(resets)
+            stepped = ~resets
+            env_steps = stepped.astype(np.int64)
+            stepped_2, stepped_3 = stepped.copy(), stepped.copy()
+        else:
+            stepped = stepped_2 = stepped_3 = self._all
+            env_steps = self._ones
+        acc.terminated = terminated.copy()  # acc.set_flags, inlined
+        acc.truncated = truncated.copy()
+        self._prev_done = done
+        self._any_reset = done.tobytes() != self._no_rows
+        since = None
+        if fmt.dict_mode:
+            since = self._since = np.where(measured, 0, self._since + 1)
+        self.last_base_info = base_info
+        all_rows = self._all
+        info: dict[str, Any] = {
+            "measured": measured,
+            "_measured": all_rows,
+            "reward_intrinsic": intrinsic,
+            "_reward_intrinsic": stepped,
+            "reward_extrinsic": extrinsic,
+            "_reward_extrinsic": stepped_2,
+            "env_steps": env_steps,
+            "_env_steps": stepped_3,
+            "episode_measurements": acc.measurements.copy(),
+            "_episode_measurements": all_rows,
+            "episode_decisions": acc.env_steps.copy(),
+            "_episode_decisions": all_rows,
+            "episode_env_steps": acc.env_steps.copy(),
+            "_episode_env_steps": all_rows,
+        }
+        if measured.tobytes() != self._no_rows:  # as SyncVectorEnv: a key no row has is absent
+            info["base_info"] = visible_rows(base_info, measured) if base_info else {}
+            info["_base_info"] = measured.copy()
+        if any_reset and stepped.tobytes() == self._no_rows:
+            _drop(info, ("reward_intrinsic", "reward_extrinsic", "env_steps"))
+        if self._cache_frames:
+            self._cache(measured)
+        return fmt.build(measured, since), paid, terminated, truncated, info
+
+    def _step_macro(
+        self, actions: Any
+    ) -> tuple[Any, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
+        control, k = self._codec.decode(actions)
+        env: Any = self.env
+        acc = self._accountant
+        fmt = self._formatter
+        n = self.num_envs
+        no_rows = self._no_rows
+        any_reset = self._any_reset
+        resets = self._prev_done
+        if any_reset:
+            acc.start_episodes(resets)  # the reset rows take no env step this decision
+            running = ~resets
+        else:
+            running = np.ones(n, np.bool_)
+        deciding = running.copy()
+        taken = np.zeros(n, np.int64)
+        total = np.zeros(n)
+        intrinsic_sum = np.zeros(n)
+        extrinsic_sum = np.zeros(n)
+        step_rewards = np.zeros((n, self.config.max_repeat))
+        terminated_out = np.zeros(n, np.bool_)
+        truncated_out = np.zeros(n, np.bool_)
+        base_info: dict[str, Any] = {}
+        limit = self._limit
+        j = 0
+        while True:
+            active = running & (k > j)
+            first_with_resets = j == 0 and any_reset
+            rew, terminated, truncated, step_info = env.step_active(
+                control, active | resets if first_with_resets else active
+            )
+            r = np.asarray(rew).astype(np.float64)
+            if limit:
+                hit = active & (acc.env_steps >= self._limit_last)
+                if hit.tobytes() != no_rows:
+                    truncated = truncated | hit
+                    env.end_episodes(hit)
+            done = (terminated | truncated) & active
+            measured = active & (done | (k == j + 1))
+            paid, intrinsic, extrinsic = acc.pay_active(r, measured, done, active)
+            step_rewards[:, j] = paid
+            total += paid
+            intrinsic_sum += intrinsic
+            extrinsic_sum += extrinsic
+            taken += active
+            seen = measured | resets if first_with_resets else measured
+            env.observe(seen, fmt.last)
+            if step_info:
+                base_info = merge_rows(base_info, step_info, seen)
+            terminated_out |= terminated & active
+            truncated_out |= truncated & active
+            j += 1
+            running = running & ~done & (k > j)
+            if running.tobytes() == no_rows:
+                break
+        acc.end_decisions(taken, deciding)
+        done_out = terminated_out | truncated_out
+        any_done = done_out.tobytes() != no_rows
+        acc.set_flags(terminated_out, truncated_out)
+        if any_reset:
+            fmt.start_episodes(resets)
+            k = np.where(resets, 0, k)
+        self._prev_done = done_out
+        self._any_reset = any_done
+        self.last_base_info = base_info
+        everything = np.ones(n, np.bool_)
+        shown = readonly(deciding)
+        info = {
+            "measured": everything,
+            "_measured": self._all,
+            "reward_intrinsic": intrinsic_sum,
+            "_reward_intrinsic": shown,
+            "reward_extrinsic": extrinsic_sum,
+            "_reward_extrinsic": shown,
+            "env_steps": taken,
+            "_env_steps": shown,
+            "episode_measurements": acc.measurements.copy(),
+            "_episode_measurements": self._all,
+            "episode_decisions": acc.decisions.copy(),
+            "_episode_decisions": self._all,
+            "episode_env_steps": acc.env_steps.copy(),
+            "_episode_env_steps": self._all,
+            "step_rewards": step_rewards,
+            "_step_rewards": shown,
+            "repeat": k,
+            "_repeat": shown,
+            "base_info": visible_rows(base_info, everything) if base_info else {},
+            "_base_info": self._all,
+        }
+        if any_reset and deciding.tobytes() == no_rows:
+            _drop(
+                info,
+                ("reward_intrinsic", "reward_extrinsic", "env_steps", "step_rewards", "repeat"),
+            )
+        if self._cache_frames:
+            self._cache(everything)
+        return fmt.build(everything, None), total, terminated_out, truncated_out, info
+
+    # ----------------------------------------------------------------- render
+    def _cache(self, rows: BoolArray) -> None:
+        """Keep the frames of the measured sub-envs, so render() can show them later."""
+        if not self._cache_frames or rows.tobytes() == self._no_rows:
+            return
+        frames = self.env.render()
+        assert frames is not None
+        for i in np.flatnonzero(rows).tolist():
+            self._frames[i] = frames[i]
+
+    def render(self) -> tuple[Any, ...] | None:
+        """Per sub-env, the frame of its last *measured* state (``rgb_array`` modes)."""
+        if not self._cache_frames:
+            return self.env.render()
+        return tuple(f.copy() if isinstance(f, np.ndarray) else f for f in self._frames)
+
+
+def _drop(info: dict[str, Any], keys: tuple[str, ...]) -> None:
+    """Remove keys (and their masks) that no sub-env has this step, as SyncVectorEnv does."""
+    for key in keys:
+        del info[key], info[f"_{key}"]
+
+
+def ground_truths(envs: Any) -> tuple[EpisodeGroundTruth, ...]:
+    """The per-sub-env ground truth of any AC-NOMDP vector env, whatever its mode.
+
+    Works on an :class:`ACNOMDPVectorWrapper` (or a vector wrapper around one) and on
+    ``SyncVectorEnv``/``AsyncVectorEnv`` of single AC-NOMDP envs (``sync``/``async``).
+
+    Example:
+        >>> import gymnasium as gym, acnomdp_envs
+        >>> envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=2, vectorization_mode="sync")
+        >>> _ = envs.reset(seed=0)
+        >>> [t.env_steps for t in ground_truths(envs)]
+        [0, 0]
+    """
+    layer = envs
+    while layer is not None:
+        if isinstance(layer, ACNOMDPVectorWrapper):
+            return layer.ground_truth
+        layer = getattr(layer, "env", None)
+    if hasattr(envs, "get_attr"):
+        return tuple(envs.get_attr("ground_truth"))
+    raise TypeError(f"{envs} is not an AC-NOMDP vector env")
