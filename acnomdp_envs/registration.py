@@ -115,5 +115,11 @@ def register_envs() -> None:
                 "max_repeat": 3,
                 "time_limit": task.time_limit,
             },
-            disable_env_checker=False,
+            # The AC-NOMDP wrapper validates every action (with a clear error) and
+            # enforces reset-before-step itself, and check_env runs on every id in the
+            # test suite: Gymnasium's passive checker and order enforcer would only add
+            # two layers to every step (~0.3 us, 5% of a CartPole step).
+            # gym.make(..., disable_env_checker=False) still turns the checker on.
+            disable_env_checker=True,
+            order_enforce=False,
         )

@@ -11,7 +11,7 @@ import pytest
 from gymnasium import spaces
 
 import acnomdp_envs  # noqa: F401  (registers the ids)
-from acnomdp_envs import InvalidActionError, MacroWrapper, MeasureWrapper
+from acnomdp_envs import ACNOMDPWrapper, InvalidActionError, MacroWrapper, MeasureWrapper
 from acnomdp_envs.observations import flagged_space
 
 
@@ -303,7 +303,9 @@ def test_ale_unmeasured_steps_skip_the_screen_and_change_nothing(interface: str)
     blind = gym.make("ACNOMDP-Pong-v0", interface=interface)
     full = gym.make("ACNOMDP-Pong-v0", interface=interface)
     assert blind.get_wrapper_attr("_observe_now") is not None  # Pong is stepped blind
-    wrapper = full.env.env  # OrderEnforcing -> PassiveEnvChecker -> the AC-NOMDP wrapper
+    wrapper = full
+    while not isinstance(wrapper, ACNOMDPWrapper):  # down to the AC-NOMDP wrapper
+        wrapper = wrapper.env
     wrapper._blind_step = wrapper.env.step  # force full steps on the reference env
     wrapper._observe_now = None
     rng = np.random.default_rng(0)

@@ -106,6 +106,7 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         self.last_base_info: dict[str, Any] = {}
         # Unmeasured steps skip building the observation where the base env allows it.
         stepper = blind_stepper(env)
+        self._env_step = env.step  # bound once: the hot path looks up no attributes
         self._blind_step = stepper.step if stepper is not None else env.step
         self._observe_now = stepper.observe if stepper is not None else None
         #: Set by the registry's entry point: ``spec`` is then the registered one.

@@ -61,7 +61,7 @@ class MeasureWrapper(ACNOMDPWrapper):
         if self._needs_reset:
             self._check_can_step()
         acc = self._accountant
-        step = self.env.step if measure else self._blind_step  # no screen fetch if unseen
+        step = self._env_step if measure else self._blind_step  # no screen fetch if unseen
         obs, reward, terminated, truncated, base_info = step(control)
         if self._time_limit and acc.env_steps + 1 >= self._time_limit:
             truncated = True

@@ -1,0 +1,122 @@
+"""DMSOA: ``Q_c(o)`` picks the control, ``Q_m(o, a_c)`` picks the repeat ``k``.
+
+Both are double DQNs on the same transitions, as in the paper's equations::
+
+    Y^c = R + d Q_c^-(o', argmax_a Q_c(o', a))
+    Y^m = R + d Q_m^-((o', a_c'), argmax_k Q_m((o', a_c'), k)),  a_c' = argmax Q_c(o')
+
+with the control entering ``Q_m`` one-hot (constant planes for images). ``R`` and
+``d`` follow the semi-MDP: a k-step macro action pays ``sum_i gamma**i r_i`` and
+bootstraps with ``gamma**k`` (``discount_mode="per_decision"`` reproduces the paper's
+code: plain sum, ``gamma`` per decision). The flat macro action is
+``a = control + n * (k - 1)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from baselines.dqn import DoubleQ, DQNAgent
+from baselines.replay import Batch
+
+
+class DMSOA(DQNAgent):
+    """Dynamic multi-step observationless agent (double DQN, two heads).
+
+    Args:
+        max_repeat: ``K``; the flat action space is ``Discrete(n * K)``.
+        (the rest as :class:`~baselines.dqn.DQNAgent`)
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import acnomdp_envs
+        >>> env = gym.make("ACNOMDP-CartPole-v0", interface="macro")
+        >>> agent = DMSOA(env.observation_space, env.action_space, max_repeat=3, seed=0)
+        >>> agent.n_controls, agent.max_repeat
+        (2, 3)
+        >>> r, d = agent.transition(3.2, {"step_rewards": (1.1, 1.1, 1.0)})
+        >>> round(r, 6), round(d, 6)  # 1.1 + 0.99 * 1.1 + 0.99**2 * 1.0, gamma**3
+        (3.1691, 0.970299)
+    """
+
+    interface = "macro"
+
+    def __init__(self, *args: Any, max_repeat: int = 3, **kwargs: Any) -> None:
+        self.max_repeat = int(max_repeat)
+        super().__init__(*args, **kwargs)
+
+    def _meta(self) -> dict[str, Any]:
+        return {**super()._meta(), "max_repeat": self.max_repeat}
+
+    def _build(self) -> None:
+        super()._build()
+        n_flat = int(self.action_space.n)  # type: ignore[attr-defined]
+        if n_flat % self.max_repeat:
+            raise ValueError(f"Discrete({n_flat}) is not n * max_repeat={self.max_repeat}")
+        self.n_controls = n_flat // self.max_repeat
+        self.values = {
+            "q_c": DoubleQ(self._net(self.n_controls), self.cfg, self.device),
+            "q_m": DoubleQ(self._net(self.max_repeat, self.n_controls), self.cfg, self.device),
+        }
+        self.q_c, self.q_m = self.values["q_c"], self.values["q_m"]
+        self._eye = torch.eye(self.n_controls, device=self.device)
+        self._gammas = self.cfg.gamma ** np.arange(self.max_repeat + 1)
+
+    @property
+    def action_dims(self) -> int:
+        """Stored action row: ``(control, k - 1)``."""
+        return 2
+
+    def _choose(self, x: np.ndarray, control: int | None) -> tuple[int, int]:
+        with torch.no_grad():
+            t = self._tensor(x).unsqueeze(0)
+            if control is None:
+                control = int(self.q_c.online(t).argmax())
+            k_index = int(self.q_m.online(t, self._eye[control : control + 1]).argmax())
+        return control, k_index
+
+    def greedy(self, x: np.ndarray) -> int:
+        """``a_c = argmax Q_c(x)``, ``k = argmax Q_m(x, a_c)`` as a flat action."""
+        control, k_index = self._choose(x, None)
+        return control + self.n_controls * k_index
+
+    def explore(self, x: np.ndarray, epsilon: float) -> tuple[int, np.ndarray]:
+        """Control and ``k`` each random with probability ``epsilon``, else greedy."""
+        rng = self.rng
+        control = int(rng.integers(self.n_controls)) if rng.random() < epsilon else None
+        random_k = rng.random() < epsilon
+        if control is None or not random_k:
+            control, k_index = self._choose(x, control)
+        if random_k:
+            k_index = int(rng.integers(self.max_repeat))
+        return control + self.n_controls * k_index, np.array([control, k_index], np.int64)
+
+    def transition(self, reward: float, info: dict[str, Any]) -> tuple[float, float]:
+        """Semi-MDP ``(sum_i gamma**i r_i, gamma**k)`` or the paper's ``(sum r_i, gamma)``."""
+        if self.cfg.discount_mode == "per_decision":
+            return reward, self.cfg.gamma
+        rewards = info["step_rewards"]
+        k = len(rewards)
+        return float(np.dot(self._gammas[:k], rewards)), float(self._gammas[k])
+
+    def learn(self, batch: Batch) -> tuple[np.ndarray, float]:
+        """One step of ``Q_c`` and one of ``Q_m``; priority: the mean of both ``|td|``."""
+        obs, actions, returns, discounts, next_obs, weights = self._batch(batch)
+        controls, k_index = actions[:, :1], actions[:, 1:]
+        td_c, loss_c, next_controls = self.q_c.td_update(
+            obs, controls, returns, discounts, next_obs, weights
+        )
+        td_m, loss_m, _ = self.q_m.td_update(
+            obs,
+            k_index,
+            returns,
+            discounts,
+            next_obs,
+            weights,
+            self._eye[controls[:, 0]],
+            self._eye[next_controls[:, 0]],
+        )
+        return (0.5 * (td_c + td_m)).cpu().numpy(), loss_c + loss_m

@@ -1,0 +1,447 @@
+"""Train OSMBOA or DMSOA: ``python -m baselines.train --agent dmsoa --env ACNOMDP-CartPole-v0``.
+
+Every field of :class:`~baselines.config.RunConfig` and
+:class:`~baselines.config.DQNConfig` is a flag (``--lr 3e-4``, ``--total-env-steps
+300000``, ``--discount-mode per_decision``); the defaults come from
+``baselines/configs/<env>_<agent>.py`` (the paper's settings).
+
+Output (``--out-dir``, default ``runs/<env>/<agent>/seed<N>``):
+
+* ``episodes.jsonl``: one line per training episode -- costed return, true extrinsic
+  return, length (env steps), measurements, decisions, cumulative env steps and
+  decisions, epsilon, mean loss;
+* ``train.jsonl``: every ``log_interval`` env steps -- updates, mean loss, epsilon,
+  env steps/s;
+* ``checkpoint.pt``: written at the first episode end after every
+  ``checkpoint_interval`` env steps; ``--resume`` continues from it exactly (the run
+  is bitwise the same as an uninterrupted one on CPU: every episode's env seed derives
+  from the run seed and the episode index);
+* ``weights.pt``: the final online networks (a leaderboard agent loads it with
+  ``load(path)``); ``eval.json``: greedy evaluation of those weights through the
+  leaderboard protocol (no training epsilon), with the per-step measurement pattern;
+  ``summary.json``: configs, counts, speed, final training and evaluation statistics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import sys
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import acnomdp_envs  # noqa: F401  (registers the ids)
+from baselines.config import (
+    DQNConfig,
+    RunConfig,
+    add_config_flags,
+    apply_overrides,
+    collect_overrides,
+    from_dict,
+    to_dict,
+)
+from baselines.configs import get_config
+from baselines.dmsoa import DMSOA
+from baselines.dqn import DQNAgent
+from baselines.osmboa import OSMBOA
+from baselines.replay import NStepAccumulator, ReplayBuffer
+
+AGENTS: dict[str, type[DQNAgent]] = {"osmboa": OSMBOA, "dmsoa": DMSOA}
+INTERFACES = {"osmboa": "measure", "dmsoa": "macro"}
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    """The env reset seed of training episode ``episode`` (independent of history)."""
+    return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
+
+
+def eval_seed(seed: int, episode: int) -> int:
+    """The env reset seed of evaluation episode ``episode`` (disjoint from training)."""
+    return int(np.random.SeedSequence([seed, episode, 0xE7A1]).generate_state(1)[0])
+
+
+def linear(start: float, end: float, duration: int, t: int) -> float:
+    """Linear schedule from ``start`` to ``end`` over ``duration`` steps, then ``end``."""
+    if duration <= 0 or t >= duration:
+        return end
+    return start + (end - start) * t / duration
+
+
+def make_env(run: RunConfig) -> gym.Env[Any, Any]:
+    """The training (or evaluation) env of ``run``."""
+    kwargs = {"interface": INTERFACES[run.agent], **run.env_kwargs}
+    return gym.make(run.env_id, **kwargs)
+
+
+def make_agent(run: RunConfig, dqn: DQNConfig, env: gym.Env[Any, Any]) -> DQNAgent:
+    """The learner for ``run`` on ``env``'s spaces."""
+    kwargs: dict[str, Any] = {"config": dqn, "device": run.device, "seed": run.seed}
+    if run.agent == "dmsoa":
+        kwargs["max_repeat"] = int(env.get_wrapper_attr("config").max_repeat)
+    else:
+        kwargs["flag_column"] = bool(env.get_wrapper_attr("config").obs_flag)
+    return AGENTS[run.agent](env.observation_space, env.action_space, **kwargs)
+
+
+def default_out_dir(run: RunConfig) -> Path:
+    """``runs/<env>/<agent>/seed<N>``."""
+    return Path("runs") / run.env_id / run.agent / f"seed{run.seed}"
+
+
+def seed_everything(seed: int) -> None:
+    """Seed Python's, numpy's global and torch's RNGs (agents and replay own theirs)."""
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+
+
+def _atomic_save(obj: Any, path: Path) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def _atomic_json(obj: Any, path: Path) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    os.replace(tmp, path)
+
+
+def _truncate_lines(path: Path, n: int) -> None:
+    """Keep the first ``n`` lines of ``path`` (episodes logged after the checkpoint go)."""
+    if not path.exists():
+        return
+    with path.open() as f:
+        lines = [line for _, line in zip(range(n), f, strict=False)]
+    path.write_text("".join(lines))
+
+
+def evaluate(run: RunConfig, weights: Path, episodes: int, record: bool = True) -> dict[str, Any]:
+    """Greedy episodes of saved ``weights`` through the leaderboard protocol.
+
+    A fresh agent is built from the env's spaces and ``load``-ed, exactly as the
+    leaderboard would; the ground truth is read from the env side for scoring.
+    """
+    env = make_env(run)
+    cls = AGENTS[run.agent]
+    agent = cls(env.observation_space, env.action_space)
+    agent.load(weights)
+    rows = []
+    for i in range(episodes):
+        obs, info = env.reset(seed=eval_seed(run.seed, i))
+        agent.reset(seed=eval_seed(run.seed, i))
+        done = False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(agent.act(obs))
+            done = terminated or truncated
+        gt = env.get_wrapper_attr("ground_truth")
+        row = {
+            "costed_return": gt.costed_return,
+            "extrinsic_return": gt.extrinsic_return,
+            "length": gt.env_steps,
+            "measurements": gt.measurements,
+            "decisions": gt.decisions,
+            "terminated": gt.terminated,
+        }
+        if record:
+            row["step_measured"] = [int(m) for m in gt.step_measured]
+            row["decision_k"] = list(gt.decision_env_steps)
+        rows.append(row)
+    env.close()
+    return {"episodes": rows, **episode_stats(rows)}
+
+
+def episode_stats(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Means over episodes; the ratio pools steps (unmeasured : measured = 1 : x)."""
+    if not rows:
+        return {}
+    length = float(sum(r["length"] for r in rows))
+    meas = float(sum(r["measurements"] for r in rows))
+    return {
+        "n_episodes": len(rows),
+        "mean_costed_return": float(np.mean([r["costed_return"] for r in rows])),
+        "std_costed_return": float(np.std([r["costed_return"] for r in rows])),
+        "mean_extrinsic_return": float(np.mean([r["extrinsic_return"] for r in rows])),
+        "mean_length": float(np.mean([r["length"] for r in rows])),
+        "mean_decisions": float(np.mean([r["decisions"] for r in rows])),
+        "unmeasured_per_measured": (length - meas) / meas if meas else float("inf"),
+    }
+
+
+class Trainer:
+    """The training loop, its state and its checkpoints (see the module docstring).
+
+    Example:
+        >>> import tempfile
+        >>> from baselines.configs import get_config
+        >>> import dataclasses
+        >>> run, dqn = get_config("ACNOMDP-CartPole-v0", "osmboa")
+        >>> run = dataclasses.replace(run, total_env_steps=300, eval_episodes=1,
+        ...                           progress=False, out_dir=tempfile.mkdtemp())
+        >>> dqn = dataclasses.replace(dqn, learning_starts=100, batch_size=8)
+        >>> summary = Trainer(run, dqn).train()
+        >>> summary["env_steps"] >= 300, summary["updates"] > 0
+        (True, True)
+    """
+
+    def __init__(self, run: RunConfig, dqn: DQNConfig) -> None:
+        self.run, self.dqn = run, dqn
+        self.out = Path(run.out_dir) if run.out_dir else default_out_dir(run)
+        self.out.mkdir(parents=True, exist_ok=True)
+        torch.set_num_threads(run.torch_threads)
+        seed_everything(run.seed)
+        self.env = make_env(run)
+        self.agent = make_agent(run, dqn, self.env)
+        self.replay = ReplayBuffer(
+            dqn.buffer_size,
+            self.agent.pipeline.shape,
+            self.agent.pipeline.dtype,
+            self.agent.action_dims,
+            np.random.default_rng([run.seed, 0x5EED]),
+            dqn.prioritized,
+            dqn.per_alpha,
+            dqn.per_eps,
+        )
+        self.nstep = NStepAccumulator(dqn.n_step, self.replay.add)
+        self.env_steps = self.decisions = self.transitions = self.episodes = 0
+        self.next_checkpoint = run.checkpoint_interval
+        self.next_log = run.log_interval
+        self.train_seconds = 0.0
+
+    # ---------------------------------------------------------- checkpoints
+    @property
+    def checkpoint_path(self) -> Path:
+        """``<out>/checkpoint.pt``."""
+        return self.out / "checkpoint.pt"
+
+    def save_checkpoint(self) -> None:
+        """Write everything to resume at this episode boundary (atomically)."""
+        _atomic_save(
+            {
+                "run": to_dict(self.run),
+                "dqn": to_dict(self.dqn),
+                "agent": self.agent.state_dict(),
+                "replay": self.replay.state_dict(),
+                "counters": {
+                    "env_steps": self.env_steps,
+                    "decisions": self.decisions,
+                    "transitions": self.transitions,
+                    "episodes": self.episodes,
+                    "next_checkpoint": self.next_checkpoint,
+                    "train_seconds": self.train_seconds,
+                },
+                "python_rng": random.getstate(),
+                "numpy_rng": np.random.get_state(),
+                "torch_rng": torch.get_rng_state(),
+            },
+            self.checkpoint_path,
+        )
+
+    def load_checkpoint(self) -> bool:
+        """Resume from ``checkpoint.pt`` if it exists; drop log lines written after it."""
+        if not self.checkpoint_path.exists():
+            return False
+        state = torch.load(self.checkpoint_path, weights_only=False)
+        if from_dict(DQNConfig, state["dqn"]) != self.dqn:
+            raise ValueError(f"{self.checkpoint_path} was written with other DQN settings")
+        self.agent.load_state_dict(state["agent"])
+        self.replay.load_state_dict(state["replay"])
+        for key, value in state["counters"].items():
+            setattr(self, key, value)
+        random.setstate(state["python_rng"])
+        np.random.set_state(state["numpy_rng"])
+        torch.set_rng_state(state["torch_rng"])
+        _truncate_lines(self.out / "episodes.jsonl", self.episodes)
+        train_log = self.out / "train.jsonl"
+        if train_log.exists():
+            keep = [
+                line
+                for line in train_log.read_text().splitlines(keepends=True)
+                if json.loads(line)["env_steps"] <= self.env_steps
+            ]
+            train_log.write_text("".join(keep))
+        self.next_log = (self.env_steps // self.run.log_interval + 1) * self.run.log_interval
+        return True
+
+    # ----------------------------------------------------------------- loop
+    def train(self, resume: bool = False, stop_at: int | None = None) -> dict[str, Any]:
+        """Run to ``total_env_steps``; ``stop_at`` simulates a kill (for tests)."""
+        run, dqn, agent, env, replay = self.run, self.dqn, self.agent, self.env, self.replay
+        if not (resume and self.load_checkpoint()):
+            (self.out / "episodes.jsonl").unlink(missing_ok=True)
+            (self.out / "train.jsonl").unlink(missing_ok=True)
+        log = (self.out / "episodes.jsonl").open("a")
+        train_log = (self.out / "train.jsonl").open("a")
+        window_losses: list[float] = []
+        recent: deque[dict[str, Any]] = deque(maxlen=20)
+        bar = None
+        if run.progress:
+            from tqdm import tqdm
+
+            bar = tqdm(
+                total=run.total_env_steps,
+                initial=self.env_steps,
+                unit="step",
+                desc=f"{run.agent} {run.env_id} s{run.seed}",
+                mininterval=1.0,
+                dynamic_ncols=True,
+            )
+        t_start = time.perf_counter() - self.train_seconds
+        updates_per = dqn.gradient_steps
+        while self.env_steps < run.total_env_steps:
+            obs, info = env.reset(seed=episode_seed(run.seed, self.episodes))
+            x = agent.pipeline.reset(obs)
+            losses: list[float] = []
+            start_steps = self.env_steps
+            done = False
+            while not done and self.env_steps < run.total_env_steps:
+                if stop_at is not None and self.env_steps >= stop_at:
+                    log.close()
+                    train_log.close()
+                    return {"stopped_at": self.env_steps}
+                epsilon = linear(dqn.eps_start, dqn.eps_final, dqn.eps_decay_steps, self.env_steps)
+                action, stored = agent.explore(x, epsilon)
+                obs, reward, terminated, truncated, info = env.step(action)
+                next_x = agent.pipeline(obs)
+                r, d = agent.transition(float(reward), info)
+                self.nstep.push(x, stored, r, d, next_x, terminated, truncated)
+                self.env_steps += int(info["env_steps"])
+                self.decisions += 1
+                self.transitions += 1
+                x = next_x
+                done = terminated or truncated
+                if (
+                    self.env_steps >= dqn.learning_starts
+                    and self.transitions % dqn.train_freq == 0
+                    and len(replay) >= dqn.batch_size
+                ):
+                    beta = linear(dqn.per_beta0, 1.0, dqn.per_beta_steps, self.env_steps)
+                    for _ in range(updates_per):
+                        batch = replay.sample(dqn.batch_size, beta)
+                        td, loss = agent.learn(batch)
+                        replay.update_priorities(batch.indices, td)
+                        losses.append(loss)
+                        window_losses.append(loss)
+                if self.env_steps >= self.next_log:
+                    self.next_log += run.log_interval
+                    elapsed = time.perf_counter() - t_start
+                    entry = {
+                        "env_steps": self.env_steps,
+                        "decisions": self.decisions,
+                        "updates": next(iter(agent.values.values())).updates,
+                        "loss": float(np.mean(window_losses)) if window_losses else None,
+                        "epsilon": round(epsilon, 4),
+                        "env_steps_per_s": round(self.env_steps / max(elapsed, 1e-9), 1),
+                    }
+                    train_log.write(json.dumps(entry) + "\n")
+                    train_log.flush()
+                    window_losses = []
+            if not done:  # the budget ran out mid-episode: not logged
+                self.nstep.clear()
+                break
+            gt = env.get_wrapper_attr("ground_truth")
+            row = {
+                "episode": self.episodes,
+                "env_steps": self.env_steps,
+                "decisions_total": self.decisions,
+                "costed_return": round(gt.costed_return, 4),
+                "extrinsic_return": round(gt.extrinsic_return, 4),
+                "length": gt.env_steps,
+                "measurements": gt.measurements,
+                "decisions": gt.decisions,
+                "epsilon": round(epsilon, 4),
+                "loss": round(float(np.mean(losses)), 6) if losses else None,
+            }
+            log.write(json.dumps(row, separators=(",", ":")) + "\n")
+            log.flush()
+            recent.append(row)
+            self.episodes += 1
+            self.train_seconds = time.perf_counter() - t_start
+            if bar is not None:
+                bar.update(self.env_steps - start_steps)
+                stats = episode_stats(list(recent))
+                bar.set_postfix(
+                    ep=self.episodes,
+                    R=f"{stats['mean_costed_return']:.1f}",
+                    len=f"{stats['mean_length']:.0f}",
+                    unmeas_per_meas=f"{stats['unmeasured_per_measured']:.2f}",
+                    eps=f"{epsilon:.2f}",
+                    refresh=False,
+                )
+            if self.env_steps >= self.next_checkpoint:
+                self.next_checkpoint = self.env_steps + run.checkpoint_interval
+                self.save_checkpoint()
+        log.close()
+        train_log.close()
+        if bar is not None:
+            bar.close()
+        self.train_seconds = time.perf_counter() - t_start
+        return self.finish()
+
+    def finish(self) -> dict[str, Any]:
+        """Save weights, evaluate greedily, write ``summary.json``."""
+        self.save_checkpoint()
+        weights = self.out / "weights.pt"
+        self.agent.save(weights)
+        rows = [json.loads(line) for line in (self.out / "episodes.jsonl").open()]
+        evaluation = evaluate(self.run, weights, self.run.eval_episodes)
+        _atomic_json(evaluation, self.out / "eval.json")
+        tail = [r for r in rows if r["env_steps"] > 0.9 * self.env_steps]
+        summary = {
+            "run": to_dict(self.run),
+            "dqn": to_dict(self.dqn),
+            "env_steps": self.env_steps,
+            "decisions": self.decisions,
+            "episodes": self.episodes,
+            "updates": self.agent.values[next(iter(self.agent.values))].updates,
+            "train_seconds": round(self.train_seconds, 1),
+            "env_steps_per_second": round(self.env_steps / max(self.train_seconds, 1e-9), 1),
+            "train_last_10pct": episode_stats(tail),
+            "eval": {k: v for k, v in evaluation.items() if k != "episodes"},
+        }
+        _atomic_json(summary, self.out / "summary.json")
+        return summary
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[RunConfig, DQNConfig, bool]:
+    """Parse the command line into configs (env/agent defaults, then the flags)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.train", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--env", default="ACNOMDP-CartPole-v0", help="an ACNOMDP-* id")
+    parser.add_argument("--agent", default="dmsoa", choices=sorted(AGENTS))
+    parser.add_argument("--resume", action="store_true", help="continue from checkpoint.pt")
+    add_config_flags(parser, RunConfig, skip={"env_id", "agent"})
+    add_config_flags(parser, DQNConfig, skip=set())
+    args = parser.parse_args(argv)
+    run, dqn = get_config(args.env, args.agent)
+    try:
+        run = apply_overrides(run, collect_overrides(args, RunConfig))
+        dqn = apply_overrides(dqn, collect_overrides(args, DQNConfig))
+    except ValueError as exc:
+        parser.error(str(exc))
+    return run, dqn, bool(args.resume)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """CLI entry point."""
+    run, dqn, resume = parse_args(argv)
+    summary = Trainer(run, dqn).train(resume=resume)
+    json.dump(
+        {k: summary[k] for k in ("env_steps", "decisions", "episodes", "eval")},
+        sys.stdout,
+        indent=1,
+    )
+    print()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,240 @@
+"""Reproduce the paper's CartPole and Acrobot results with the reference baselines.
+
+    python scripts/reproduce_baselines.py --workers 2            # all of the sweep
+    python scripts/reproduce_baselines.py --envs CartPole --seeds 0 1 2 3 4
+    python scripts/reproduce_baselines.py --summary-only         # re-tabulate
+
+Resumable: a finished run (``summary.json``) is skipped, an interrupted one resumes
+from its ``checkpoint.pt``. Runs go to ``baselines/results/<env>/<agent>/seed<N>/``
+(``weights.pt``, ``eval.json``, ``summary.json``, ``episodes.jsonl.gz``); the checkpoint
+(replay buffer included) is deleted once a run is finished. After every finished run
+``baselines/results/summary.json`` and ``summary.md`` are rewritten.
+
+Settings: the paper's (``baselines/configs``) except the budget, counted in env steps
+(the paper trained 500k *decisions*, 750k on LunarLander), and the epsilon decay
+shortened to fit it; see ``PROFILES``. LunarLander (3 seeds: ``--envs LunarLander
+--seeds 0 1 2``) runs 300k env steps here for lack of CPU time. Each run uses one
+torch thread; ``--workers`` processes run at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import gzip
+import json
+import os
+import shutil
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+RESULTS = ROOT / "baselines" / "results"
+
+# One BLAS/OpenMP thread per worker process (inherited by the spawned workers):
+# threaded BLAS on oversubscribed cores is many times slower.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+#: Per task: env id, budget (env steps) and overrides of the paper's DQN settings.
+PROFILES: dict[str, dict[str, Any]] = {
+    "CartPole": {
+        "env_id": "ACNOMDP-CartPole-v0",
+        "total_env_steps": 200_000,
+        "dqn": {"eps_decay_steps": 60_000},
+    },
+    "Acrobot": {
+        "env_id": "ACNOMDP-Acrobot-v0",
+        "total_env_steps": 150_000,
+        "dqn": {"eps_decay_steps": 50_000},
+    },
+    "LunarLander": {
+        "env_id": "ACNOMDP-LunarLander-v0",
+        "total_env_steps": 300_000,
+        "dqn": {"eps_decay_steps": 120_000},
+    },
+}
+
+#: The paper's numbers (REFERENCE.md) and the issue's targets.
+TARGETS: dict[tuple[str, str], dict[str, Any]] = {
+    ("CartPole", "dmsoa"): {"length": ">=195", "ratio": ">=1.27", "costed": ">=210"},
+    ("CartPole", "osmboa"): {"length": ">=190", "ratio": ">=0.37"},
+    ("Acrobot", "dmsoa"): {"costed": ">=-85", "length": "<=90"},
+    ("Acrobot", "osmboa"): {"costed": ">=-112"},
+}
+
+
+def run_dir(task: str, agent: str, seed: int) -> Path:
+    """``baselines/results/<env>/<agent>/seed<N>``."""
+    return RESULTS / task / agent / f"seed{seed}"
+
+
+def run_one(task: str, agent: str, seed: int) -> dict[str, Any]:
+    """Train (or resume) one run in this process; returns its summary."""
+    import torch
+
+    from baselines.config import apply_overrides
+    from baselines.configs import get_config
+    from baselines.train import Trainer
+
+    torch.set_num_threads(1)
+    out = run_dir(task, agent, seed)
+    if (out / "summary.json").exists():
+        done: dict[str, Any] = json.loads((out / "summary.json").read_text())
+        return done
+    profile = PROFILES[task]
+    run, dqn = get_config(profile["env_id"], agent)  # type: ignore[arg-type]
+    run = dataclasses.replace(
+        run,
+        seed=seed,
+        total_env_steps=profile["total_env_steps"],
+        out_dir=str(out),
+        progress=False,
+        checkpoint_interval=20_000,
+    )
+    dqn = apply_overrides(dqn, {k: str(v) for k, v in profile["dqn"].items()})
+    trainer = Trainer(run, dqn)
+    summary = trainer.train(resume=trainer.checkpoint_path.exists())
+    log = out / "episodes.jsonl"
+    with log.open("rb") as src, gzip.open(out / "episodes.jsonl.gz", "wb") as dst:
+        shutil.copyfileobj(src, dst)
+    log.unlink()
+    trainer.checkpoint_path.unlink(missing_ok=True)
+    return summary
+
+
+def _check(value: float, target: str) -> bool:
+    bound = float(target[2:])
+    return value >= bound if target.startswith(">=") else value <= bound
+
+
+def tabulate() -> dict[str, Any]:
+    """Aggregate every finished run into ``summary.json`` and ``summary.md``."""
+    import numpy as np
+
+    rows = []
+    for task in PROFILES:
+        for agent in ("dmsoa", "osmboa"):
+            runs = sorted((RESULTS / task / agent).glob("seed*/summary.json"))
+            if not runs:
+                continue
+            summaries = [json.loads(p.read_text()) for p in runs]
+            row: dict[str, Any] = {"task": task, "agent": agent, "seeds": len(summaries)}
+            row["env_steps"] = int(np.mean([s["env_steps"] for s in summaries]))
+            for source in ("eval", "train_last_10pct"):
+                for key, short in (
+                    ("mean_length", "length"),
+                    ("mean_costed_return", "costed"),
+                    ("unmeasured_per_measured", "ratio"),
+                    ("mean_decisions", "decisions"),
+                ):
+                    values = [s[source][key] for s in summaries]
+                    row[f"{source}_{short}"] = float(np.mean(values))
+                    row[f"{source}_{short}_std"] = float(np.std(values))
+            row["env_steps_per_second"] = float(
+                np.mean([s["env_steps_per_second"] for s in summaries])
+            )
+            checks = {}
+            for short, target in TARGETS.get((task, agent), {}).items():
+                checks[short] = {
+                    "target": target,
+                    "eval": _check(row[f"eval_{short}"], target),
+                    "train": _check(row[f"train_last_10pct_{short}"], target),
+                }
+            row["targets"] = checks
+            rows.append(row)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "summary.json").write_text(json.dumps(rows, indent=1))
+    lines = [
+        "# Reference baselines: measured results",
+        "",
+        "Greedy evaluation of the final weights (20 episodes per seed, eval seeds disjoint",
+        "from training) and, in brackets, the training episodes of the last 10% of the",
+        "budget (epsilon 0.01). Mean +- std over seeds. Ratio = unmeasured : measured env",
+        "steps (the paper's 1:x). Generated by `scripts/reproduce_baselines.py`.",
+        "",
+        "| task | agent | seeds | env steps | length | costed return | ratio 1:x | "
+        "decisions/ep | targets met (eval) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+
+        def cell(short: str, r: dict[str, Any] = r) -> str:
+            return (
+                f"{r[f'eval_{short}']:.2f} +- {r[f'eval_{short}_std']:.2f} "
+                f"[{r[f'train_last_10pct_{short}']:.2f}]"
+            )
+
+        met = ", ".join(
+            f"{k} {v['target']}: {'yes' if v['eval'] else 'NO'}" for k, v in r["targets"].items()
+        )
+        lines.append(
+            f"| {r['task']} | {r['agent']} | {r['seeds']} | {r['env_steps']:,} | "
+            f"{cell('length')} | {cell('costed')} | {cell('ratio')} | {cell('decisions')} | "
+            f"{met} |"
+        )
+    (RESULTS / "summary.md").write_text("\n".join(lines) + "\n")
+    return {"rows": rows}
+
+
+def _ray_map(jobs: list[tuple[str, str, int]], address: str | None) -> None:
+    """Run ``jobs`` as Ray tasks (``pip install ray``); same function, same outputs."""
+    import ray
+
+    ray.init(address=address)
+    remote = ray.remote(num_cpus=1)(run_one)
+    pending = {remote.remote(*job): job for job in jobs}
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        job = pending.pop(done[0])
+        ray.get(done[0])
+        print(f"done {job}", flush=True)
+        tabulate()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """CLI."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--envs", nargs="+", default=["CartPole", "Acrobot"])
+    parser.add_argument("--agents", nargs="+", default=["dmsoa", "osmboa"])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    parser.add_argument("--workers", type=int, default=1, help="parallel processes")
+    parser.add_argument("--executor", choices=["local", "ray"], default="local")
+    parser.add_argument("--ray-address", default=None, help="e.g. 'auto' for a cluster")
+    parser.add_argument("--summary-only", action="store_true")
+    args = parser.parse_args(argv)
+    if args.summary_only:
+        tabulate()
+        print((RESULTS / "summary.md").read_text())
+        return
+    jobs = [(t, a, s) for t in args.envs for a in args.agents for s in args.seeds]
+    t0 = time.time()
+    if args.executor == "ray":
+        _ray_map(jobs, args.ray_address)
+    else:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
+            futures = {pool.submit(run_one, *job): job for job in jobs}
+            for future in as_completed(futures):
+                summary = future.result()
+                ev = summary["eval"]
+                print(
+                    f"[{time.time() - t0:7.0f}s] {futures[future]}: length "
+                    f"{ev['mean_length']:.1f} costed {ev['mean_costed_return']:.1f} ratio "
+                    f"1:{ev['unmeasured_per_measured']:.2f} "
+                    f"({summary['env_steps_per_second']:.0f} env steps/s)",
+                    flush=True,
+                )
+                tabulate()
+    print((RESULTS / "summary.md").read_text())
+
+
+if __name__ == "__main__":
+    main()

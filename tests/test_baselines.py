@@ -1,0 +1,377 @@
+"""Fast checks of the reference baselines (no real training: CI has no time for it)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+import acnomdp_envs  # noqa: E402, F401
+from acnomdp_envs import MacroWrapper, MeasureWrapper  # noqa: E402
+from baselines.config import DQNConfig, RunConfig, apply_overrides  # noqa: E402
+from baselines.configs import get_config  # noqa: E402
+from baselines.dmsoa import DMSOA  # noqa: E402
+from baselines.dqn import DoubleQ  # noqa: E402
+from baselines.networks import ObsPipeline, QNetwork  # noqa: E402
+from baselines.reference_agents import (  # noqa: E402
+    AlwaysMeasure,
+    MeasureEveryK,
+    NeverMeasure,
+    RandomAgent,
+)
+from baselines.replay import NStepAccumulator, ReplayBuffer, SumTree  # noqa: E402
+from baselines.train import Trainer, evaluate, parse_args  # noqa: E402
+from leaderboard.protocol import build_agent  # noqa: E402
+
+torch.set_num_threads(1)
+
+
+# ------------------------------------------------------------------ a trivial task
+class _Trivial(gym.Env[np.ndarray, int]):
+    """A sign s in {-1, 1} drawn at reset; control 1 is right iff s > 0 (reward 1)."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> Any:
+        super().reset(seed=seed)
+        self.s = 1.0 if self.np_random.random() < 0.5 else -1.0
+        return np.array([self.s], np.float32), {}
+
+    def step(self, action: int) -> Any:
+        reward = 1.0 if (action == 1) == (self.s > 0) else 0.0
+        return np.array([self.s], np.float32), reward, False, False, {}
+
+
+def _make_trivial(interface: str = "measure", **kw: Any) -> gym.Env[Any, Any]:
+    cls = MeasureWrapper if interface == "measure" else MacroWrapper
+    return cls(_Trivial(), cost=0.5, time_limit=10, **kw)
+
+
+TRIVIAL = "BaselinesTest-Trivial-v0"
+if TRIVIAL not in gym.registry:
+    gym.register(TRIVIAL, entry_point=_make_trivial)
+
+
+def _tiny(
+    agent: str,
+    tmp: Path,
+    env_id: str = "ACNOMDP-CartPole-v0",
+    run_kw: dict[str, Any] | None = None,
+    **dqn: Any,
+) -> Trainer:
+    run, cfg = get_config(env_id, agent)  # type: ignore[arg-type]
+    run = dataclasses.replace(
+        run, total_env_steps=500, eval_episodes=2, progress=False, out_dir=str(tmp)
+    )
+    run = dataclasses.replace(run, **(run_kw or {}))
+    cfg = dataclasses.replace(cfg, learning_starts=100, batch_size=16, **dqn)
+    return Trainer(run, cfg)
+
+
+# ------------------------------------------------------------------------ replay
+def test_sum_tree_matches_brute_force() -> None:
+    rng = np.random.default_rng(0)
+    tree = SumTree(37)  # not a power of two
+    p = rng.random(37) + 0.01
+    tree.update(np.arange(37), p)
+    for i in rng.integers(0, 37, 20):  # scalar and vector updates, repeated indices
+        p[i] = rng.random() + 0.01
+        tree.update_one(int(i), float(p[i]))
+    idx = rng.integers(0, 37, 10)
+    vals = rng.random(10) + 0.01
+    tree.update(np.concatenate([idx, idx]), np.concatenate([vals, vals]))
+    p[idx] = vals
+    assert tree.total == pytest.approx(p.sum())
+    assert tree.min == pytest.approx(p.min())
+    u = rng.random(1000) * p.sum()
+    expected = np.searchsorted(np.cumsum(p), u, side="left")
+    np.testing.assert_array_equal(tree.find(u), expected)
+
+
+def test_per_sampling_and_weights_match_brute_force() -> None:
+    buf = ReplayBuffer(16, (1,), np.float32, 1, np.random.default_rng(1), True, 0.6, 1e-6)
+    for t in range(10):
+        buf.add(np.array([t]), np.array([0]), 0.0, 0.9, np.array([t + 1]))
+    td = np.arange(10, dtype=np.float64) * 0.5
+    buf.update_priorities(np.arange(10), td)
+    pri = (td + 1e-6) ** 0.6
+    probs = pri / pri.sum()
+    # stratified draws, replayed with the same generator state
+    state = buf.rng.bit_generator.state
+    batch = buf.sample(8, beta=0.5)
+    rng = np.random.default_rng()
+    rng.bit_generator.state = state
+    u = (np.arange(8) + rng.random(8)) * pri.sum() / 8
+    expected_idx = np.searchsorted(np.cumsum(pri), u, side="left")
+    np.testing.assert_array_equal(batch.indices, expected_idx)
+    w = (10 * probs[expected_idx]) ** -0.5 / (10 * probs.min()) ** -0.5
+    np.testing.assert_allclose(batch.weights, w, rtol=1e-5)
+    np.testing.assert_array_equal(batch.obs[:, 0], expected_idx)
+    # frequencies follow the priorities
+    counts = np.zeros(10)
+    for _ in range(3000):
+        counts += np.bincount(buf.sample(8, 0.4).indices, minlength=10)
+    np.testing.assert_allclose(counts / counts.sum(), probs, atol=0.01)
+    # new transitions enter at the max priority seen
+    buf.add(np.array([10]), np.array([0]), 0.0, 0.9, np.array([11]))
+    assert buf.tree is not None
+    assert buf.tree.leaf_values(np.array([10]))[0] == pytest.approx((4.5 + 1e-6) ** 0.6)
+
+
+def test_uniform_replay_wraps_around() -> None:
+    buf = ReplayBuffer(4, (1,), np.float32, 2, np.random.default_rng(0), prioritized=False)
+    for t in range(6):
+        buf.add(np.array([t]), np.array([t, 0]), float(t), 0.9, np.array([t + 1]))
+    assert len(buf) == 4 and sorted(buf.returns.tolist()) == [2.0, 3.0, 4.0, 5.0]
+    assert (buf.sample(32, 1.0).weights == 1).all()
+
+
+# ---------------------------------------------------------------- n-step, gamma^k
+def _collect(n: int, steps: list[tuple[float, float, bool, bool]]) -> list[tuple[float, float]]:
+    out: list[Any] = []
+    acc = NStepAccumulator(n, lambda *t: out.append(t))
+    for i, (r, d, term, trunc) in enumerate(steps):
+        acc.push(np.array([i]), np.array([i]), r, d, np.array([i + 1]), term, trunc)
+    return [(round(t[2], 10), round(t[3], 10)) for t in out]
+
+
+def test_n_step_returns_by_hand() -> None:
+    g = 0.9
+    # 3-step, terminated at the 4th transition: rewards 1, 2, 3, 4
+    got = _collect(3, [(1, g, False, False), (2, g, False, False), (3, g, False, False),
+                       (4, g, True, False)])  # fmt: skip
+    assert got == [
+        (round(1 + g * 2 + g * g * 3, 10), round(g**3, 10)),
+        (round(2 + g * 3 + g * g * 4, 10), 0.0),
+        (round(3 + g * 4, 10), 0.0),
+        (4.0, 0.0),
+    ]
+    # truncation: bootstraps (the discount is kept), from the true next observation
+    out: list[Any] = []
+    acc = NStepAccumulator(3, lambda *t: out.append(t))
+    acc.push(np.array([0]), np.array([0]), 1.0, g, np.array([1]), False, False)
+    acc.push(np.array([1]), np.array([1]), 1.0, g, np.array([7]), False, True)
+    assert [(round(t[2], 10), round(t[3], 10), int(t[4][0])) for t in out] == [
+        (round(1 + g, 10), round(g * g, 10), 7),
+        (1.0, g, 7),
+    ]
+
+
+def test_gamma_k_macro_targets_by_hand() -> None:
+    env = gym.make("ACNOMDP-CartPole-v0", interface="macro")
+    agent = DMSOA(env.observation_space, env.action_space, max_repeat=3)
+    g = agent.cfg.gamma
+    r, d = agent.transition(3.2, {"step_rewards": (1.1, 1.1, 1.0)})
+    assert r == pytest.approx(1.1 + g * 1.1 + g * g * 1.0) and d == pytest.approx(g**3)
+    # two macro decisions (k = 3 then k = 2) folded by a 2-step return
+    r2, d2 = agent.transition(2.1, {"step_rewards": (1.1, 1.0)})
+    got = _collect(2, [(r, d, False, False), (r2, d2, False, False)])
+    assert got == [(round(r + g**3 * r2, 10), round(g**5, 10))]
+    paper = DMSOA(env.observation_space, env.action_space, discount_mode="per_decision")
+    assert paper.transition(3.2, {"step_rewards": (1.1, 1.1, 1.0)}) == (3.2, g)
+
+
+def test_double_dqn_target_by_hand() -> None:
+    torch.manual_seed(0)
+    q = DoubleQ(lambda: QNetwork((2,), 3, hidden_sizes=(4,)), DQNConfig(lr=0.0), "cpu")
+    with torch.no_grad():
+        for p in q.target.parameters():
+            p.add_(0.5)  # target differs from online
+    obs, next_obs = torch.randn(5, 2), torch.randn(5, 2)
+    act = torch.tensor([[0], [1], [2], [0], [1]])
+    ret, disc = torch.arange(5.0), torch.tensor([0.9, 0.0, 0.5, 0.9, 0.99])
+    with torch.no_grad():
+        a_star = q.online(next_obs).argmax(1)
+        y = ret + disc * q.target(next_obs)[torch.arange(5), a_star]
+        expected = (y - q.online(obs)[torch.arange(5), act[:, 0]]).abs()
+    td, loss, next_a = q.td_update(obs, act, ret, disc, next_obs, torch.ones(5))
+    torch.testing.assert_close(td, expected)
+    assert loss == pytest.approx(float((expected**2).mean()), rel=1e-5)
+    assert next_a[:, 0].tolist() == a_star.tolist()
+
+
+def test_dmsoa_conditions_q_m_one_hot_and_image_planes() -> None:
+    q = QNetwork((5, 84, 84), n_actions=3, n_cond=6, network="cnn")
+    out = q(torch.zeros(2, 5, 84, 84, dtype=torch.uint8), torch.eye(6)[[0, 5]])
+    assert out.shape == (2, 3) and q.body[0].in_channels == 11
+    pipe = ObsPipeline(gym.spaces.Box(0, 255, (210, 161, 3), np.uint8), 4, flag_column=True)
+    frame = np.full((210, 161, 3), 100, np.uint8)
+    frame[:, -1] = 0  # stale
+    x = pipe.reset(frame)
+    assert x.shape == (5, 84, 84) and (x[:4] == 100).all() and (x[4] == 0).all()
+
+
+# ----------------------------------------------------------- trainer correctness
+def test_truncation_bootstraps_from_true_next_observation(tmp_path: Path) -> None:
+    run_kw = {"env_kwargs": {"time_limit": 5}, "total_env_steps": 50}
+    t = _tiny("osmboa", tmp_path, run_kw=run_kw, n_step=1)
+    t.train()
+    n = len(t.replay)
+    assert n == 50
+    disc = t.replay.discounts[:n]
+    np.testing.assert_allclose(disc, t.dqn.gamma)  # no terminal: every step bootstraps
+    last = np.arange(4, n, 5)  # the truncated transitions
+    assert not np.allclose(t.replay.next_obs[last], t.replay.obs[last])
+    inner = np.setdiff1d(np.arange(n - 1), last)
+    np.testing.assert_array_equal(t.replay.next_obs[inner], t.replay.obs[inner + 1])
+
+
+def _weights(t: Trainer) -> dict[str, Any]:
+    return {k: v.online.state_dict() for k, v in t.agent.values.items()}
+
+
+def _same_weights(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    return all(torch.equal(a[k][p], b[k][p]) for k in a for p in a[k])
+
+
+@pytest.mark.parametrize("agent", ["osmboa", "dmsoa"])
+def test_seeded_500_step_runs_are_identical(agent: str, tmp_path: Path) -> None:
+    a, b = _tiny(agent, tmp_path / "a"), _tiny(agent, tmp_path / "b")
+    a.train()
+    b.train()
+    log_a = (tmp_path / "a" / "episodes.jsonl").read_text()
+    assert log_a == (tmp_path / "b" / "episodes.jsonl").read_text()
+    assert _same_weights(_weights(a), _weights(b))
+    c = _tiny(agent, tmp_path / "c", run_kw={"seed": 1})
+    c.train()
+    assert (tmp_path / "c" / "episodes.jsonl").read_text() != log_a  # the seed matters
+    assert json.loads(log_a.splitlines()[0])["episode"] == 0
+
+
+def test_checkpoint_resume_equals_uninterrupted_run(tmp_path: Path) -> None:
+    def make(out: Path) -> Trainer:
+        return _tiny("dmsoa", out, run_kw={"total_env_steps": 700, "checkpoint_interval": 150})
+
+    full = make(tmp_path / "full")
+    full.train()
+    make(tmp_path / "killed").train(stop_at=520)  # killed mid-episode, after checkpoints
+    resumed = make(tmp_path / "killed")
+    resumed.train(resume=True)
+    assert (tmp_path / "full" / "episodes.jsonl").read_text() == (
+        tmp_path / "killed" / "episodes.jsonl"
+    ).read_text()
+    assert _same_weights(_weights(full), _weights(resumed))
+    assert full.replay.returns.tolist() == resumed.replay.returns.tolist()
+
+
+@pytest.mark.parametrize("agent", ["osmboa", "dmsoa"])
+def test_tiny_training_beats_random_on_trivial_env(agent: str, tmp_path: Path) -> None:
+    run_kw = {"total_env_steps": 2000, "eval_episodes": 10}
+    t = _tiny(agent, tmp_path, env_id=TRIVIAL, run_kw=run_kw, eps_decay_steps=800, n_step=1)
+    summary = t.train()
+    env = gym.make(TRIVIAL, interface="measure" if agent == "osmboa" else "macro")
+    env.action_space.seed(0)
+    returns = []
+    for i in range(50):  # uniform random play: about 0.5 per env step, 5 per episode
+        env.reset(seed=i)
+        total, done = 0.0, False
+        while not done:
+            _, r, term, trunc, _ = env.step(env.action_space.sample())
+            total, done = total + float(r), term or trunc
+        returns.append(total)
+    assert summary["eval"]["mean_costed_return"] > np.mean(returns) + 1.5
+    if agent == "osmboa":  # the optimum (measure, right control) pays 10
+        assert summary["eval"]["mean_costed_return"] >= 9.0
+
+
+# ------------------------------------------------------------ protocol, configs
+@pytest.mark.parametrize(
+    ("cls", "interface"), [("OSMBOA", "measure"), ("DMSOA", "macro")], ids=["osm", "dms"]
+)
+def test_trained_agents_load_through_the_protocol(cls: str, interface: str, tmp_path: Path) -> None:
+    t = _tiny(cls.lower(), tmp_path)
+    summary = t.train()
+    env = gym.make("ACNOMDP-CartPole-v0", interface=interface)
+    agent = build_agent(
+        f"baselines.{cls.lower()}:{cls}",
+        env.observation_space,
+        env.action_space,
+        weights=str(tmp_path / "weights.pt"),
+    )
+    assert agent.interface == interface and agent.action_encoding == "flat"
+    again = evaluate(t.run, tmp_path / "weights.pt", 2)
+    assert again["mean_costed_return"] == summary["eval"]["mean_costed_return"]  # greedy
+    assert (tmp_path / "weights.pt").stat().st_size < 100_000
+
+
+def test_reference_agents_follow_their_measurement_rules() -> None:
+    env = gym.make("ACNOMDP-CartPole-v0")
+    for name, kwargs, check in [
+        ("AlwaysMeasure", {}, lambda m, n: m == n),
+        ("NeverMeasure", {}, lambda m, n: m == 0),
+        ("MeasureEveryK", {"k": 3}, lambda m, n: m == n // 3),
+        ("RandomAgent", {}, lambda m, n: 0 < m < n or n < 5),
+    ]:
+        agent = build_agent(
+            f"baselines.reference_agents:{name}",
+            env.observation_space,
+            env.action_space,
+            **kwargs,
+        )
+        agent.reset(seed=0)
+        obs, _ = env.reset(seed=0)
+        done = False
+        while not done:
+            obs, _, term, trunc, info = env.step(agent.act(obs))
+            done = term or trunc
+        gt = env.get_wrapper_attr("ground_truth")
+        assert check(gt.measurements, gt.env_steps), name
+    tup = gym.make("ACNOMDP-CartPole-v0", action_encoding="tuple")
+    agent = MeasureEveryK(tup.observation_space, tup.action_space, k=2)
+    agent.reset(seed=0)
+    assert tup.action_space.contains(agent.act(None)) and agent.action_encoding == "tuple"
+    box = gym.make("ACNOMDP-Pendulum-v0")
+    for cls in (AlwaysMeasure, NeverMeasure, RandomAgent):
+        a = cls(box.observation_space, box.action_space)
+        a.reset(seed=1)
+        assert box.action_space.contains(a.act(None))
+
+
+def test_configs_and_cli_overrides() -> None:
+    for env_id in ("ACNOMDP-CartPole-v0", "ACNOMDP-Acrobot-v0", "ACNOMDP-LunarLander-v0"):
+        for agent in ("osmboa", "dmsoa"):
+            run, dqn = get_config(env_id, agent)  # type: ignore[arg-type]
+            assert run.env_id == env_id and dqn.gamma == 0.99 and dqn.network == "mlp"
+    assert get_config("ACNOMDP-LunarLander-v0", "dmsoa")[1].n_step == 1
+    assert get_config("ACNOMDP-MountainCar-v0", "osmboa")[0].env_id == "ACNOMDP-MountainCar-v0"
+    run, dqn, resume = parse_args(
+        ["--agent", "osmboa", "--env", "ACNOMDP-Acrobot-v0", "--seed", "3", "--lr", "3e-4",
+         "--hidden-sizes", "64,64", "--prioritized", "false", "--env-kwargs", '{"cost": -0.9}',
+         "--resume"]
+    )  # fmt: skip
+    assert (run.agent, run.seed, run.env_kwargs) == ("osmboa", 3, {"cost": -0.9})
+    assert (dqn.lr, dqn.hidden_sizes, dqn.prioritized, resume) == (3e-4, (64, 64), False, True)
+    with pytest.raises(ValueError, match=r"discount-mode.*per_decision"):
+        apply_overrides(DQNConfig(), {"discount_mode": "bogus"})
+    assert isinstance(RunConfig().env_kwargs, dict)
+
+
+def test_sb3_dqn_trains_on_acnomdp_cartpole() -> None:
+    sb3 = pytest.importorskip("stable_baselines3")
+    env = gym.make("ACNOMDP-CartPole-v0")
+    model = sb3.DQN("MlpPolicy", env, learning_starts=50, buffer_size=1000, seed=0, verbose=0)
+    model.learn(total_timesteps=300)
+    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+    assert env.action_space.contains(int(action))
+
+
+def test_plots_draw_curves_and_raster(tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    from baselines import plot
+
+    for agent in ("osmboa", "dmsoa"):
+        for seed in (0, 1):
+            out = tmp_path / "Task" / agent / f"seed{seed}"
+            _tiny(agent, out, run_kw={"total_env_steps": 300, "seed": seed}).train()
+        assert plot.raster(out, tmp_path / f"raster_{agent}.png").stat().st_size > 1000
+    assert plot.curves(tmp_path / "Task", tmp_path / "curves.png", bins=5).stat().st_size > 1000
+    rows = plot.read_episodes(tmp_path / "Task" / "dmsoa" / "seed0")
+    assert rows and {"costed_return", "extrinsic_return", "length", "measurements"} <= set(rows[0])
