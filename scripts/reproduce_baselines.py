@@ -69,13 +69,22 @@ TARGETS: dict[tuple[str, str], dict[str, Any]] = {
 }
 
 
-def run_dir(task: str, agent: str, seed: int) -> Path:
-    """``baselines/results/<env>/<agent>/seed<N>``."""
-    return RESULTS / task / agent / f"seed{seed}"
+def run_dir(task: str, agent: str, seed: int, results: Path = RESULTS) -> Path:
+    """``<results>/<env>/<agent>/seed<N>`` (default ``baselines/results``)."""
+    return results / task / agent / f"seed{seed}"
 
 
-def run_one(task: str, agent: str, seed: int) -> dict[str, Any]:
-    """Train (or resume) one run in this process; returns its summary."""
+def run_one(
+    task: str,
+    agent: str,
+    seed: int,
+    results: Path = RESULTS,
+    total_env_steps: int | None = None,
+) -> dict[str, Any]:
+    """Train (or resume) one run in this process; returns its summary.
+
+    ``total_env_steps`` overrides the task's budget (smoke runs and tests only).
+    """
     import torch
 
     from baselines.config import apply_overrides
@@ -83,7 +92,7 @@ def run_one(task: str, agent: str, seed: int) -> dict[str, Any]:
     from baselines.train import Trainer
 
     torch.set_num_threads(1)
-    out = run_dir(task, agent, seed)
+    out = run_dir(task, agent, seed, results)
     if (out / "summary.json").exists():
         done: dict[str, Any] = json.loads((out / "summary.json").read_text())
         return done
@@ -92,7 +101,7 @@ def run_one(task: str, agent: str, seed: int) -> dict[str, Any]:
     run = dataclasses.replace(
         run,
         seed=seed,
-        total_env_steps=profile["total_env_steps"],
+        total_env_steps=total_env_steps or profile["total_env_steps"],
         out_dir=str(out),
         progress=False,
         checkpoint_interval=20_000,
@@ -113,14 +122,14 @@ def _check(value: float, target: str) -> bool:
     return value >= bound if target.startswith(">=") else value <= bound
 
 
-def tabulate() -> dict[str, Any]:
+def tabulate(results: Path = RESULTS) -> dict[str, Any]:
     """Aggregate every finished run into ``summary.json`` and ``summary.md``."""
     import numpy as np
 
     rows = []
     for task in PROFILES:
         for agent in ("dmsoa", "osmboa"):
-            runs = sorted((RESULTS / task / agent).glob("seed*/summary.json"))
+            runs = sorted((results / task / agent).glob("seed*/summary.json"))
             if not runs:
                 continue
             summaries = [json.loads(p.read_text()) for p in runs]
@@ -148,8 +157,8 @@ def tabulate() -> dict[str, Any]:
                 }
             row["targets"] = checks
             rows.append(row)
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "summary.json").write_text(json.dumps(rows, indent=1))
+    results.mkdir(parents=True, exist_ok=True)
+    (results / "summary.json").write_text(json.dumps(rows, indent=1))
     lines = [
         "# Reference baselines: measured results",
         "",
@@ -178,23 +187,29 @@ def tabulate() -> dict[str, Any]:
             f"{cell('length')} | {cell('costed')} | {cell('ratio')} | {cell('decisions')} | "
             f"{met} |"
         )
-    (RESULTS / "summary.md").write_text("\n".join(lines) + "\n")
+    (results / "summary.md").write_text("\n".join(lines) + "\n")
     return {"rows": rows}
 
 
-def _ray_map(jobs: list[tuple[str, str, int]], address: str | None) -> None:
+def _ray_map(
+    jobs: list[tuple[str, str, int]],
+    address: str | None,
+    results: Path = RESULTS,
+    total_env_steps: int | None = None,
+) -> None:
     """Run ``jobs`` as Ray tasks (``pip install ray``); same function, same outputs."""
     import ray
 
-    ray.init(address=address)
+    if not ray.is_initialized():
+        ray.init(address=address)
     remote = ray.remote(num_cpus=1)(run_one)
-    pending = {remote.remote(*job): job for job in jobs}
+    pending = {remote.remote(*job, results, total_env_steps): job for job in jobs}
     while pending:
         done, _ = ray.wait(list(pending), num_returns=1)
         job = pending.pop(done[0])
         ray.get(done[0])
         print(f"done {job}", flush=True)
-        tabulate()
+        tabulate(results)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -207,21 +222,28 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--executor", choices=["local", "ray"], default="local")
     parser.add_argument("--ray-address", default=None, help="e.g. 'auto' for a cluster")
     parser.add_argument("--summary-only", action="store_true")
+    parser.add_argument("--results-dir", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--total-env-steps", type=int, default=None, help="override the budget (smoke runs)"
+    )
     args = parser.parse_args(argv)
+    results: Path = args.results_dir
     if args.summary_only:
-        tabulate()
-        print((RESULTS / "summary.md").read_text())
+        tabulate(results)
+        print((results / "summary.md").read_text())
         return
     jobs = [(t, a, s) for t in args.envs for a in args.agents for s in args.seeds]
     t0 = time.time()
     if args.executor == "ray":
-        _ray_map(jobs, args.ray_address)
+        _ray_map(jobs, args.ray_address, results, args.total_env_steps)
     else:
         import multiprocessing as mp
 
         ctx = mp.get_context("spawn")
         with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
-            futures = {pool.submit(run_one, *job): job for job in jobs}
+            futures = {
+                pool.submit(run_one, *job, results, args.total_env_steps): job for job in jobs
+            }
             for future in as_completed(futures):
                 summary = future.result()
                 ev = summary["eval"]
@@ -232,8 +254,8 @@ def main(argv: list[str] | None = None) -> None:
                     f"({summary['env_steps_per_second']:.0f} env steps/s)",
                     flush=True,
                 )
-                tabulate()
-    print((RESULTS / "summary.md").read_text())
+                tabulate(results)
+    print((results / "summary.md").read_text())
 
 
 if __name__ == "__main__":

@@ -375,3 +375,31 @@ def test_plots_draw_curves_and_raster(tmp_path: Path) -> None:
     assert plot.curves(tmp_path / "Task", tmp_path / "curves.png", bins=5).stat().st_size > 1000
     rows = plot.read_episodes(tmp_path / "Task" / "dmsoa" / "seed0")
     assert rows and {"costed_return", "extrinsic_return", "length", "measurements"} <= set(rows[0])
+
+
+def test_seed_sweep_on_ray_equals_the_local_sweep(tmp_path: Path) -> None:
+    """scripts/reproduce_baselines.py --executor ray (it starts a local Ray instance)
+    trains the same seeded run as the local process pool: identical summaries."""
+    pytest.importorskip("ray")
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "reproduce_baselines.py"
+    common = ["--envs", "CartPole", "--agents", "dmsoa", "--seeds", "0", "--total-env-steps", "400"]
+    for name, extra in (("ray", ["--executor", "ray"]), ("local", ["--workers", "1"])):
+        subprocess.run(
+            [sys.executable, str(script), *common, *extra, "--results-dir", str(tmp_path / name)],
+            check=True,
+            capture_output=True,
+            timeout=300,
+            env={**__import__("os").environ, "RAY_ADDRESS": ""},
+        )
+
+    def summary(root: Path) -> dict[str, Any]:
+        data: dict[str, Any] = json.loads((root / "CartPole/dmsoa/seed0/summary.json").read_text())
+        for key in ("train_seconds", "env_steps_per_second", "run"):
+            data.pop(key, None)
+        return data
+
+    assert summary(tmp_path / "ray") == summary(tmp_path / "local")
+    assert summary(tmp_path / "ray")["env_steps"] >= 400
