@@ -11,7 +11,6 @@ Timings on a shared 2-core machine are noisy: rerun before concluding.
 from __future__ import annotations
 
 import os
-import statistics
 import time
 from collections.abc import Callable
 from typing import Any
@@ -22,38 +21,9 @@ import pytest
 
 import acnomdp_envs  # noqa: F401
 from acnomdp_envs.vector import ATARI_VECTOR_PROTOCOL, ACNOMDPVectorWrapper
+from benchmarks.timing import Run, median_ratio, report, single_loop
 
 ROUNDS = 7
-Run = Callable[[], int]
-
-
-def _median_ratio(raw: Run, wrapped: Run, rounds: int = ROUNDS) -> dict[str, float]:
-    """Alternate the two runs; medians of steps/s and of the per-round ratio."""
-    raw_rates, wrapped_rates = [], []
-    for _ in range(rounds):
-        for run, rates in ((raw, raw_rates), (wrapped, wrapped_rates)):
-            t0 = time.perf_counter()
-            n = run()
-            rates.append(n / (time.perf_counter() - t0))
-    ratios = [w / r for w, r in zip(wrapped_rates, raw_rates, strict=True)]
-    return {
-        "raw_steps_per_s": statistics.median(raw_rates),
-        "wrapped_steps_per_s": statistics.median(wrapped_rates),
-        "ratio": statistics.median(ratios),
-        "ratio_min": min(ratios),
-        "ratio_max": max(ratios),
-        "best_of_ratio": max(wrapped_rates) / max(raw_rates),  # least disturbed rounds
-    }
-
-
-def _report(benchmark: Any, name: str, result: dict[str, float], target: float) -> None:
-    benchmark.extra_info.update(result, target=target)
-    print(
-        f"\n{name}: raw {result['raw_steps_per_s']:,.0f} steps/s, AC-NOMDP "
-        f"{result['wrapped_steps_per_s']:,.0f} env steps/s, ratio {result['ratio']:.3f} "
-        f"[{result['ratio_min']:.3f}, {result['ratio_max']:.3f}], best-of "
-        f"{result['best_of_ratio']:.3f} (target >= {target})"
-    )
 
 
 def _vector_loop(envs: Any, actions: list[Any], env_steps: Callable[[Any], int]) -> Run:
@@ -66,21 +36,6 @@ def _vector_loop(envs: Any, actions: list[Any], env_steps: Callable[[Any], int])
         for a in actions:
             *_, info = step(a)
             total += env_steps(info)
-        return total
-
-    return run
-
-
-def _single_loop(env: gym.Env[Any, Any], actions: list[Any]) -> Run:
-    def run() -> int:
-        env.reset(seed=0)
-        step, reset = env.step, env.reset
-        total = 0
-        for a in actions:
-            _, _, term, trunc, info = step(a)
-            total += info.get("env_steps", 1)
-            if term or trunc:
-                reset()
         return total
 
     return run
@@ -107,7 +62,7 @@ def test_cartpole_vector_vs_raw_cartpole_vector_env(benchmark: Any) -> None:
     # loops do the same bookkeeping; the measure interface takes one env step a decision.
     raw = _vector_loop(raw_env, _cartpole_actions(2, 0), lambda info: CARTPOLE_ENVS)
     wrapped = _vector_loop(envs, _cartpole_actions(4, 1), lambda info: CARTPOLE_ENVS)
-    result = _median_ratio(raw, wrapped, rounds=CARTPOLE_ROUNDS)
+    result = median_ratio(raw, wrapped, rounds=CARTPOLE_ROUNDS)
     # The layer alone: the same wrapper over the raw CartPoleVectorEnv (measure, no limit).
     layer_only = ACNOMDPVectorWrapper(
         gym.make_vec(
@@ -115,13 +70,13 @@ def test_cartpole_vector_vs_raw_cartpole_vector_env(benchmark: Any) -> None:
         ),
         cost=1.1,
     )
-    layer = _median_ratio(
+    layer = median_ratio(
         raw,
         _vector_loop(layer_only, _cartpole_actions(4, 1), lambda info: CARTPOLE_ENVS),
         rounds=CARTPOLE_ROUNDS,
     )
     result["layer_over_raw_ratio"] = layer["ratio"]
-    _report(benchmark, "CartPole vector 64 envs (measure)", result, 0.95)
+    report(benchmark, "CartPole vector 64 envs (measure)", result, 0.95)
     print(f"  generic layer over the raw CartPoleVectorEnv: ratio {layer['ratio']:.3f}")
     benchmark.pedantic(wrapped, rounds=1, iterations=1)
     assert result["ratio"] >= 0.95
@@ -135,8 +90,8 @@ def test_cartpole_vector_macro_env_steps(benchmark: Any) -> None:
     envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=CARTPOLE_ENVS, interface="macro")
     raw = _vector_loop(raw_env, _cartpole_actions(2, 0), lambda info: CARTPOLE_ENVS)
     wrapped = _vector_loop(envs, _cartpole_actions(6, 1), lambda info: int(info["env_steps"].sum()))
-    result = _median_ratio(raw, wrapped, rounds=5)
-    _report(benchmark, "CartPole vector 64 envs (macro, random k)", result, 0.0)
+    result = median_ratio(raw, wrapped, rounds=5)
+    report(benchmark, "CartPole vector 64 envs (macro, random k)", result, 0.0)
     benchmark.pedantic(wrapped, rounds=1, iterations=1)
     assert result["wrapped_steps_per_s"] > 0
 
@@ -154,11 +109,11 @@ def test_pong_single_measure_vs_raw(benchmark: Any) -> None:
     """ACNOMDP-Pong-v0 (measure, random measure bits) over raw ALE/Pong-v5."""
     _register_ale()
     rng = np.random.default_rng(0)
-    raw = _single_loop(gym.make("ALE/Pong-v5"), rng.integers(0, 6, PONG_STEPS).tolist())
+    raw = single_loop(gym.make("ALE/Pong-v5"), rng.integers(0, 6, PONG_STEPS).tolist())
     env = gym.make("ACNOMDP-Pong-v0")
-    wrapped = _single_loop(env, rng.integers(0, 12, PONG_STEPS).tolist())
-    result = _median_ratio(raw, wrapped)
-    _report(benchmark, "Pong single env (measure)", result, 0.97)
+    wrapped = single_loop(env, rng.integers(0, 12, PONG_STEPS).tolist())
+    result = median_ratio(raw, wrapped)
+    report(benchmark, "Pong single env (measure)", result, 0.97)
     benchmark.pedantic(wrapped, rounds=1, iterations=1)
     assert result["ratio"] >= 0.97
 
@@ -167,12 +122,12 @@ def test_pong_single_macro_k3_vs_raw(benchmark: Any) -> None:
     """ACNOMDP-Pong-v0 macro, k = 3 always: env steps/s over raw ALE/Pong-v5 steps/s."""
     _register_ale()
     rng = np.random.default_rng(0)
-    raw = _single_loop(gym.make("ALE/Pong-v5"), rng.integers(0, 6, PONG_STEPS).tolist())
+    raw = single_loop(gym.make("ALE/Pong-v5"), rng.integers(0, 6, PONG_STEPS).tolist())
     env = gym.make("ACNOMDP-Pong-v0", interface="macro")
     controls = rng.integers(0, 6, PONG_STEPS // 3)
-    wrapped = _single_loop(env, (controls + 6 * 2).tolist())  # a = control + n * (k - 1)
-    result = _median_ratio(raw, wrapped)
-    _report(benchmark, "Pong single env (macro, k=3)", result, 1.0)
+    wrapped = single_loop(env, (controls + 6 * 2).tolist())  # a = control + n * (k - 1)
+    result = median_ratio(raw, wrapped)
+    report(benchmark, "Pong single env (macro, k=3)", result, 1.0)
     benchmark.pedantic(wrapped, rounds=1, iterations=1)
     assert result["ratio"] >= 1.0
 
@@ -204,8 +159,8 @@ def test_atari_vector_vs_raw_atari_vector_env(benchmark: Any) -> None:
     wrapped = _vector_loop(
         envs, list(rng.integers(0, 12, (ATARI_STEPS, ATARI_ENVS))), lambda info: ATARI_ENVS
     )
-    result = _median_ratio(raw, wrapped, rounds=ATARI_ROUNDS)
-    _report(benchmark, "Atari vector 8 envs (measure)", result, 0.90)
+    result = median_ratio(raw, wrapped, rounds=ATARI_ROUNDS)
+    report(benchmark, "Atari vector 8 envs (measure)", result, 0.90)
     benchmark.pedantic(wrapped, rounds=1, iterations=1)
     assert result["ratio"] >= 0.90
 
@@ -221,7 +176,7 @@ def test_unmeasured_steps_cost_no_more_than_measured_ones(benchmark: Any, env_id
     half = int(envs.single_action_space.n) // 2  # type: ignore[attr-defined]
     unmeasured = _vector_loop(envs, list(controls), lambda info: n)
     measured = _vector_loop(envs, list(controls + half), lambda info: n)
-    result = _median_ratio(measured, unmeasured, rounds=ATARI_ROUNDS)
+    result = median_ratio(measured, unmeasured, rounds=ATARI_ROUNDS)
     benchmark.extra_info.update(result)
     print(
         f"\n{env_id} vector: all measured {result['raw_steps_per_s']:,.0f} steps/s, all "

@@ -10,9 +10,6 @@ step takes a few microseconds, so every extra microsecond shows.
 
 from __future__ import annotations
 
-import statistics
-import time
-from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -20,41 +17,10 @@ import numpy as np
 import pytest
 
 import acnomdp_envs  # noqa: F401
+from benchmarks.timing import median_ratio, single_loop
 
 ROUNDS = 7
 STEPS = 50_000
-
-
-def _loop(env: gym.Env[Any, Any], actions: list[Any]) -> Callable[[], int]:
-    """A closure stepping ``env`` through ``actions``; returns the env steps taken."""
-
-    def run() -> int:
-        env.reset(seed=0)
-        step, reset = env.step, env.reset
-        env_steps = 0
-        for a in actions:
-            _, _, term, trunc, info = step(a)
-            env_steps += info.get("env_steps", 1)
-            if term or trunc:
-                reset()
-        return env_steps
-
-    return run
-
-
-def _median_ratio(raw: Callable[[], int], wrapped: Callable[[], int]) -> dict[str, float]:
-    raw_rates, wrapped_rates = [], []
-    for _ in range(ROUNDS):
-        for run, rates in ((raw, raw_rates), (wrapped, wrapped_rates)):
-            t0 = time.perf_counter()
-            n = run()
-            rates.append(n / (time.perf_counter() - t0))
-    ratios = [w / r for w, r in zip(wrapped_rates, raw_rates, strict=True)]
-    return {
-        "raw_steps_per_s": statistics.median(raw_rates),
-        "wrapped_steps_per_s": statistics.median(wrapped_rates),
-        "ratio": statistics.median(ratios),
-    }
 
 
 @pytest.mark.parametrize(
@@ -65,10 +31,10 @@ def test_cartpole_wrapped_vs_raw(benchmark: Any, interface: str, target: float) 
     rng = np.random.default_rng(0)
     raw_env = gym.make("CartPole-v1")
     env = gym.make("ACNOMDP-CartPole-v0", interface=interface)
-    raw = _loop(raw_env, rng.integers(0, 2, STEPS).tolist())
+    raw = single_loop(raw_env, rng.integers(0, 2, STEPS).tolist())
     n_actions = int(env.action_space.n)  # type: ignore[attr-defined]
-    wrapped = _loop(env, rng.integers(0, n_actions, STEPS).tolist())
-    result = _median_ratio(raw, wrapped)
+    wrapped = single_loop(env, rng.integers(0, n_actions, STEPS).tolist())
+    result = median_ratio(raw, wrapped, ROUNDS)
     benchmark.extra_info.update(result, target=target)
     benchmark.pedantic(wrapped, rounds=3, iterations=1)
     print(
