@@ -103,7 +103,11 @@ class RunConfig:
         seed: Seeds Python, numpy, torch, the env and replay sampling.
         total_env_steps: Training budget in environment steps.
         env_kwargs: Extra keyword arguments of ``gym.make`` (JSON on the command line).
-        eval_episodes: Greedy evaluation episodes of the final policy.
+        eval_episodes: Greedy evaluation episodes of the final (and the best) policy.
+        validation_interval: Env steps between greedy validation runs (0: none). The
+            weights with the best mean costed return on the validation episodes
+            (seeds disjoint from training and evaluation) are kept as ``best.pt``.
+        validation_episodes: Greedy episodes per validation run.
         checkpoint_interval: Env steps between checkpoints (written at episode ends).
         log_interval: Env steps between rows of ``train.jsonl`` (loss, speed).
         out_dir: Output folder; default ``runs/<env>/<agent>/seed<N>``.
@@ -118,6 +122,8 @@ class RunConfig:
     total_env_steps: int = 500_000
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     eval_episodes: int = 20
+    validation_interval: int = 0
+    validation_episodes: int = 10
     checkpoint_interval: int = 25_000
     log_interval: int = 5_000
     out_dir: str = ""

@@ -9,7 +9,8 @@ Output (``--out-dir``, default ``runs/<env>/<agent>/seed<N>``):
 
 * ``episodes.jsonl``: one line per training episode -- costed return, true extrinsic
   return, length (env steps), measurements, decisions, cumulative env steps and
-  decisions, epsilon, mean loss;
+  decisions, success (`baselines.outcomes`: landed, balanced, swung up, won), epsilon,
+  mean loss;
 * ``train.jsonl``: every ``log_interval`` env steps -- updates, mean loss, epsilon,
   env steps/s;
 * ``checkpoint.pt``: written at the first episode end after every
@@ -19,7 +20,12 @@ Output (``--out-dir``, default ``runs/<env>/<agent>/seed<N>``):
 * ``weights.pt``: the final online networks (a leaderboard agent loads it with
   ``load(path)``); ``eval.json``: greedy evaluation of those weights through the
   leaderboard protocol (no training epsilon), with the per-step measurement pattern;
-  ``summary.json``: configs, counts, speed, final training and evaluation statistics.
+  ``summary.json``: configs, counts, speed, final training and evaluation statistics;
+* with ``--validation-interval N``: ``validation.jsonl`` (greedy validation of the
+  current weights every ``N`` env steps and at the end, on episodes whose seeds are
+  disjoint from training and evaluation), ``best.pt`` (the weights with the best
+  validation costed return) and ``eval_best.json`` (their evaluation on the same
+  episodes as ``eval.json``). Model selection never sees the evaluation episodes.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ import random
 import sys
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +59,7 @@ from baselines.configs import get_config
 from baselines.dmsoa import DMSOA
 from baselines.dqn import DQNAgent
 from baselines.osmboa import OSMBOA
+from baselines.outcomes import success
 from baselines.replay import NStepAccumulator, ReplayBuffer
 
 AGENTS: dict[str, type[DQNAgent]] = {"osmboa": OSMBOA, "dmsoa": DMSOA}
@@ -66,6 +74,11 @@ def episode_seed(seed: int, episode: int) -> int:
 def eval_seed(seed: int, episode: int) -> int:
     """The env reset seed of evaluation episode ``episode`` (disjoint from training)."""
     return int(np.random.SeedSequence([seed, episode, 0xE7A1]).generate_state(1)[0])
+
+
+def validation_seed(seed: int, episode: int) -> int:
+    """The env reset seed of validation episode ``episode`` (disjoint from both above)."""
+    return int(np.random.SeedSequence([seed, episode, 0x7A11D]).generate_state(1)[0])
 
 
 def linear(start: float, end: float, duration: int, t: int) -> float:
@@ -124,11 +137,19 @@ def _truncate_lines(path: Path, n: int) -> None:
     path.write_text("".join(lines))
 
 
-def evaluate(run: RunConfig, weights: Path, episodes: int, record: bool = True) -> dict[str, Any]:
+def evaluate(
+    run: RunConfig,
+    weights: Path,
+    episodes: int,
+    record: bool = True,
+    seeds: Callable[[int, int], int] = eval_seed,
+) -> dict[str, Any]:
     """Greedy episodes of saved ``weights`` through the leaderboard protocol.
 
     A fresh agent is built from the env's spaces and ``load``-ed, exactly as the
     leaderboard would; the ground truth is read from the env side for scoring.
+    ``seeds(run.seed, i)`` is the reset seed of episode ``i`` (:func:`eval_seed`;
+    validation uses :func:`validation_seed`).
     """
     env = make_env(run)
     cls = AGENTS[run.agent]
@@ -136,8 +157,8 @@ def evaluate(run: RunConfig, weights: Path, episodes: int, record: bool = True) 
     agent.load(weights)
     rows = []
     for i in range(episodes):
-        obs, info = env.reset(seed=eval_seed(run.seed, i))
-        agent.reset(seed=eval_seed(run.seed, i))
+        obs, info = env.reset(seed=seeds(run.seed, i))
+        agent.reset(seed=seeds(run.seed, i))
         done = False
         while not done:
             obs, reward, terminated, truncated, info = env.step(agent.act(obs))
@@ -150,6 +171,7 @@ def evaluate(run: RunConfig, weights: Path, episodes: int, record: bool = True) 
             "measurements": gt.measurements,
             "decisions": gt.decisions,
             "terminated": gt.terminated,
+            "success": success(run.env_id, gt),
         }
         if record:
             row["step_measured"] = [int(m) for m in gt.step_measured]
@@ -165,6 +187,7 @@ def episode_stats(rows: list[dict[str, Any]]) -> dict[str, float]:
         return {}
     length = float(sum(r["length"] for r in rows))
     meas = float(sum(r["measurements"] for r in rows))
+    outcomes = [r["success"] for r in rows if r.get("success") is not None]
     return {
         "n_episodes": len(rows),
         "mean_costed_return": float(np.mean([r["costed_return"] for r in rows])),
@@ -173,6 +196,11 @@ def episode_stats(rows: list[dict[str, Any]]) -> dict[str, float]:
         "mean_length": float(np.mean([r["length"] for r in rows])),
         "mean_decisions": float(np.mean([r["decisions"] for r in rows])),
         "unmeasured_per_measured": (length - meas) / meas if meas else float("inf"),
+        **(
+            {"successes": int(sum(outcomes)), "success_rate": float(np.mean(outcomes))}
+            if outcomes
+            else {}
+        ),
     }
 
 
@@ -215,12 +243,26 @@ class Trainer:
         self.next_checkpoint = run.checkpoint_interval
         self.next_log = run.log_interval
         self.train_seconds = 0.0
+        if run.validation_interval < 0 or run.validation_episodes < 1:
+            raise ValueError(
+                "validation_interval must be >= 0 (0: off) and validation_episodes >= 1; "
+                f"got {run.validation_interval} and {run.validation_episodes}"
+            )
+        self.next_validation = run.validation_interval
+        self.validated_at = -1
+        self.best_validation: float | None = None
+        self.best_env_steps = -1
 
     # ---------------------------------------------------------- checkpoints
     @property
     def checkpoint_path(self) -> Path:
         """``<out>/checkpoint.pt``."""
         return self.out / "checkpoint.pt"
+
+    @property
+    def best_path(self) -> Path:
+        """``<out>/best.pt``: the best-validated weights."""
+        return self.out / "best.pt"
 
     def save_checkpoint(self) -> None:
         """Write everything to resume at this episode boundary (atomically)."""
@@ -237,7 +279,12 @@ class Trainer:
                     "episodes": self.episodes,
                     "next_checkpoint": self.next_checkpoint,
                     "train_seconds": self.train_seconds,
+                    "next_validation": self.next_validation,
+                    "validated_at": self.validated_at,
+                    "best_validation": self.best_validation,
+                    "best_env_steps": self.best_env_steps,
                 },
+                "best_weights": self.best_path.read_bytes() if self.best_path.exists() else None,
                 "python_rng": random.getstate(),
                 "numpy_rng": np.random.get_state(),
                 "torch_rng": torch.get_rng_state(),
@@ -259,15 +306,20 @@ class Trainer:
         random.setstate(state["python_rng"])
         np.random.set_state(state["numpy_rng"])
         torch.set_rng_state(state["torch_rng"])
+        if state["best_weights"] is None:
+            self.best_path.unlink(missing_ok=True)
+        else:
+            self.best_path.write_bytes(state["best_weights"])
         _truncate_lines(self.out / "episodes.jsonl", self.episodes)
-        train_log = self.out / "train.jsonl"
-        if train_log.exists():
-            keep = [
-                line
-                for line in train_log.read_text().splitlines(keepends=True)
-                if json.loads(line)["env_steps"] <= self.env_steps
-            ]
-            train_log.write_text("".join(keep))
+        for name in ("train.jsonl", "validation.jsonl"):
+            path = self.out / name
+            if path.exists():
+                keep = [
+                    line
+                    for line in path.read_text().splitlines(keepends=True)
+                    if json.loads(line)["env_steps"] <= self.env_steps
+                ]
+                path.write_text("".join(keep))
         self.next_log = (self.env_steps // self.run.log_interval + 1) * self.run.log_interval
         return True
 
@@ -276,8 +328,8 @@ class Trainer:
         """Run to ``total_env_steps``; ``stop_at`` simulates a kill (for tests)."""
         run, dqn, agent, env, replay = self.run, self.dqn, self.agent, self.env, self.replay
         if not (resume and self.load_checkpoint()):
-            (self.out / "episodes.jsonl").unlink(missing_ok=True)
-            (self.out / "train.jsonl").unlink(missing_ok=True)
+            for name in ("episodes.jsonl", "train.jsonl", "validation.jsonl", "best.pt"):
+                (self.out / name).unlink(missing_ok=True)
         log = (self.out / "episodes.jsonl").open("a")
         train_log = (self.out / "train.jsonl").open("a")
         window_losses: list[float] = []
@@ -357,6 +409,7 @@ class Trainer:
                 "length": gt.env_steps,
                 "measurements": gt.measurements,
                 "decisions": gt.decisions,
+                "success": success(run.env_id, gt),
                 "epsilon": round(epsilon, 4),
                 "loss": round(float(np.mean(losses)), 6) if losses else None,
             }
@@ -376,6 +429,9 @@ class Trainer:
                     eps=f"{epsilon:.2f}",
                     refresh=False,
                 )
+            if run.validation_interval and self.env_steps >= self.next_validation:
+                self.next_validation = self.env_steps + run.validation_interval
+                self.validate()
             if self.env_steps >= self.next_checkpoint:
                 self.next_checkpoint = self.env_steps + run.checkpoint_interval
                 self.save_checkpoint()
@@ -386,14 +442,53 @@ class Trainer:
         self.train_seconds = time.perf_counter() - t_start
         return self.finish()
 
+    def validate(self) -> None:
+        """Greedy validation of the current weights; keep them as ``best.pt`` if best.
+
+        Runs on its own env and episode seeds and draws from no training RNG, so a
+        run with validation trains exactly as one without.
+        """
+        candidate = self.out / "candidate.pt"
+        self.agent.save(candidate)
+        result = evaluate(
+            self.run, candidate, self.run.validation_episodes, record=False, seeds=validation_seed
+        )
+        score = result["mean_costed_return"]
+        best = self.best_validation is None or score > self.best_validation
+        if best:
+            os.replace(candidate, self.best_path)
+            self.best_validation, self.best_env_steps = score, self.env_steps
+        else:
+            candidate.unlink()
+        self.validated_at = self.env_steps
+        row = {
+            "env_steps": self.env_steps,
+            "decisions": self.decisions,
+            **{k: v for k, v in result.items() if k != "episodes"},
+            "best": best,
+        }
+        with (self.out / "validation.jsonl").open("a") as f:
+            f.write(json.dumps(row) + "\n")
+
     def finish(self) -> dict[str, Any]:
-        """Save weights, evaluate greedily, write ``summary.json``."""
+        """Save weights, evaluate greedily (final and best-validated), write ``summary.json``."""
+        if self.run.validation_interval and self.validated_at != self.env_steps:
+            self.validate()  # the final weights compete too
         self.save_checkpoint()
         weights = self.out / "weights.pt"
         self.agent.save(weights)
         rows = [json.loads(line) for line in (self.out / "episodes.jsonl").open()]
         evaluation = evaluate(self.run, weights, self.run.eval_episodes)
         _atomic_json(evaluation, self.out / "eval.json")
+        extra: dict[str, Any] = {}
+        if self.run.validation_interval:
+            best_eval = evaluate(self.run, self.best_path, self.run.eval_episodes)
+            _atomic_json(best_eval, self.out / "eval_best.json")
+            extra = {
+                "best_env_steps": self.best_env_steps,
+                "best_validation_costed_return": self.best_validation,
+                "eval_best": {k: v for k, v in best_eval.items() if k != "episodes"},
+            }
         tail = [r for r in rows if r["env_steps"] > 0.9 * self.env_steps]
         summary = {
             "run": to_dict(self.run),
@@ -406,6 +501,7 @@ class Trainer:
             "env_steps_per_second": round(self.env_steps / max(self.train_seconds, 1e-9), 1),
             "train_last_10pct": episode_stats(tail),
             "eval": {k: v for k, v in evaluation.items() if k != "episodes"},
+            **extra,
         }
         _atomic_json(summary, self.out / "summary.json")
         return summary

@@ -60,6 +60,10 @@ PROFILES: dict[str, dict[str, Any]] = {
     },
 }
 
+#: Greedy validation (seeds disjoint from training and evaluation) every ``interval``
+#: env steps and at the end; the best-validated weights are published as ``best.pt``.
+VALIDATION = {"interval": 10_000, "episodes": 10}
+
 #: The paper's numbers (REFERENCE.md) and the issue's targets.
 TARGETS: dict[tuple[str, str], dict[str, Any]] = {
     ("CartPole", "dmsoa"): {"length": ">=195", "ratio": ">=1.27", "costed": ">=210"},
@@ -105,6 +109,8 @@ def run_one(
         out_dir=str(out),
         progress=False,
         checkpoint_interval=20_000,
+        validation_interval=VALIDATION["interval"],
+        validation_episodes=VALIDATION["episodes"],
     )
     dqn = apply_overrides(dqn, {k: str(v) for k, v in profile["dqn"].items()})
     trainer = Trainer(run, dqn)
@@ -122,6 +128,30 @@ def _check(value: float, target: str) -> bool:
     return value >= bound if target.startswith(">=") else value <= bound
 
 
+#: Per-run statistics tabulated: (summary.json key, short name).
+STATS = (
+    ("mean_length", "length"),
+    ("mean_costed_return", "costed"),
+    ("unmeasured_per_measured", "ratio"),
+    ("mean_decisions", "decisions"),
+    ("success_rate", "success"),
+)
+#: The policies compared: summary.json key -> label in the table.
+POLICIES = {"eval_best": "best-validated", "eval": "final"}
+
+
+def _aggregate(summaries: list[dict[str, Any]], source: str) -> dict[str, float]:
+    import numpy as np
+
+    out: dict[str, float] = {}
+    for key, short in STATS:
+        values = [s[source][key] for s in summaries if key in s.get(source, {})]
+        if len(values) == len(summaries):
+            out[short] = float(np.mean(values))
+            out[f"{short}_std"] = float(np.std(values))
+    return out
+
+
 def tabulate(results: Path = RESULTS) -> dict[str, Any]:
     """Aggregate every finished run into ``summary.json`` and ``summary.md``."""
     import numpy as np
@@ -133,59 +163,69 @@ def tabulate(results: Path = RESULTS) -> dict[str, Any]:
             if not runs:
                 continue
             summaries = [json.loads(p.read_text()) for p in runs]
-            row: dict[str, Any] = {"task": task, "agent": agent, "seeds": len(summaries)}
-            row["env_steps"] = int(np.mean([s["env_steps"] for s in summaries]))
-            for source in ("eval", "train_last_10pct"):
-                for key, short in (
-                    ("mean_length", "length"),
-                    ("mean_costed_return", "costed"),
-                    ("unmeasured_per_measured", "ratio"),
-                    ("mean_decisions", "decisions"),
-                ):
-                    values = [s[source][key] for s in summaries]
-                    row[f"{source}_{short}"] = float(np.mean(values))
-                    row[f"{source}_{short}_std"] = float(np.std(values))
-            row["env_steps_per_second"] = float(
-                np.mean([s["env_steps_per_second"] for s in summaries])
-            )
-            checks = {}
-            for short, target in TARGETS.get((task, agent), {}).items():
-                checks[short] = {
-                    "target": target,
-                    "eval": _check(row[f"eval_{short}"], target),
-                    "train": _check(row[f"train_last_10pct_{short}"], target),
+            train = _aggregate(summaries, "train_last_10pct")
+            for source, label in POLICIES.items():
+                if not all(source in s for s in summaries):
+                    continue
+                row: dict[str, Any] = {
+                    "task": task,
+                    "agent": agent,
+                    "policy": label,
+                    "seeds": len(summaries),
+                    "env_steps": int(np.mean([s["env_steps"] for s in summaries])),
+                    "eval": _aggregate(summaries, source),
+                    "train_last_10pct": train,
+                    "env_steps_per_second": float(
+                        np.mean([s["env_steps_per_second"] for s in summaries])
+                    ),
                 }
-            row["targets"] = checks
-            rows.append(row)
+                if source == "eval_best":
+                    row["best_env_steps"] = [s["best_env_steps"] for s in summaries]
+                row["targets"] = {
+                    short: {
+                        "target": target,
+                        "eval": _check(row["eval"][short], target),
+                        "train": _check(train[short], target),
+                    }
+                    for short, target in TARGETS.get((task, agent), {}).items()
+                }
+                rows.append(row)
     results.mkdir(parents=True, exist_ok=True)
     (results / "summary.json").write_text(json.dumps(rows, indent=1))
     lines = [
         "# Reference baselines: measured results",
         "",
-        "Greedy evaluation of the final weights (20 episodes per seed, eval seeds disjoint",
-        "from training) and, in brackets, the training episodes of the last 10% of the",
-        "budget (epsilon 0.01). Mean +- std over seeds. Ratio = unmeasured : measured env",
-        "steps (the paper's 1:x). Generated by `scripts/reproduce_baselines.py`.",
+        "Greedy evaluation (20 episodes per seed, seeds disjoint from training and from",
+        "validation) of two policies per run: *best-validated* (`best.pt`: the weights with",
+        f"the best greedy costed return on {VALIDATION['episodes']} validation episodes, "
+        f"checked every {VALIDATION['interval']:,} env",
+        "steps and at the end) and *final* (`weights.pt`). In brackets: the training episodes",
+        "of the last 10% of the budget (epsilon 0.01; what the paper's curves show). Mean +-",
+        "std over seeds. Ratio = unmeasured : measured env steps (the paper's 1:x). Success:",
+        "balanced to the limit, swung up, landed (`baselines/outcomes.py`). Generated by",
+        "`scripts/reproduce_baselines.py`.",
         "",
-        "| task | agent | seeds | env steps | length | costed return | ratio 1:x | "
-        "decisions/ep | targets met (eval) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| task | agent | policy | seeds | env steps | length | costed return | ratio 1:x | "
+        "decisions/ep | success | targets met (eval) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
 
         def cell(short: str, r: dict[str, Any] = r) -> str:
+            if short not in r["eval"]:
+                return ""
             return (
-                f"{r[f'eval_{short}']:.2f} +- {r[f'eval_{short}_std']:.2f} "
-                f"[{r[f'train_last_10pct_{short}']:.2f}]"
+                f"{r['eval'][short]:.2f} +- {r['eval'][f'{short}_std']:.2f} "
+                f"[{r['train_last_10pct'].get(short, float('nan')):.2f}]"
             )
 
         met = ", ".join(
             f"{k} {v['target']}: {'yes' if v['eval'] else 'NO'}" for k, v in r["targets"].items()
         )
         lines.append(
-            f"| {r['task']} | {r['agent']} | {r['seeds']} | {r['env_steps']:,} | "
-            f"{cell('length')} | {cell('costed')} | {cell('ratio')} | {cell('decisions')} | "
-            f"{met} |"
+            f"| {r['task']} | {r['agent']} | {r['policy']} | {r['seeds']} | "
+            f"{r['env_steps']:,} | {cell('length')} | {cell('costed')} | {cell('ratio')} | "
+            f"{cell('decisions')} | {cell('success')} | {met} |"
         )
     (results / "summary.md").write_text("\n".join(lines) + "\n")
     return {"rows": rows}

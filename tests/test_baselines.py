@@ -262,6 +262,45 @@ def test_checkpoint_resume_equals_uninterrupted_run(tmp_path: Path) -> None:
     assert full.replay.returns.tolist() == resumed.replay.returns.tolist()
 
 
+def test_resume_restores_validation_and_best_weights(tmp_path: Path) -> None:
+    def make(out: Path) -> Trainer:
+        kw = {"total_env_steps": 700, "checkpoint_interval": 150, "validation_interval": 200}
+        return _tiny("osmboa", out, run_kw={**kw, "validation_episodes": 2})
+
+    full = make(tmp_path / "full")
+    full.train()
+    make(tmp_path / "killed").train(stop_at=520)
+    make(tmp_path / "killed").train(resume=True)
+    for name in ("validation.jsonl", "eval_best.json", "episodes.jsonl"):
+        assert (tmp_path / "full" / name).read_text() == (tmp_path / "killed" / name).read_text()
+    assert (tmp_path / "full" / "best.pt").read_bytes() == (
+        tmp_path / "killed" / "best.pt"
+    ).read_bytes()
+
+
+def test_validation_keeps_the_best_weights_and_leaves_training_alone(tmp_path: Path) -> None:
+    run_kw = {"total_env_steps": 2000, "validation_interval": 400, "validation_episodes": 3}
+    kw = {"eps_decay_steps": 800, "n_step": 1}
+    t = _tiny("osmboa", tmp_path / "v", env_id=TRIVIAL, run_kw=run_kw, **kw)
+    summary = t.train()
+    plain = _tiny("osmboa", tmp_path / "p", env_id=TRIVIAL, run_kw={"total_env_steps": 2000}, **kw)
+    plain.train()
+    assert (tmp_path / "v" / "episodes.jsonl").read_text() == (
+        tmp_path / "p" / "episodes.jsonl"
+    ).read_text()  # validation draws from no training RNG
+    rows = [json.loads(line) for line in (tmp_path / "v" / "validation.jsonl").open()]
+    assert len(rows) >= 5 and rows[-1]["env_steps"] == summary["env_steps"]  # + the end
+    scores = [r["mean_costed_return"] for r in rows]
+    assert summary["best_validation_costed_return"] == max(scores)
+    best_row = rows[scores.index(max(scores))]
+    assert best_row["best"] and summary["best_env_steps"] == best_row["env_steps"]
+    assert all(r["n_episodes"] == 3 for r in rows)
+    again = evaluate(t.run, tmp_path / "v" / "best.pt", 2)
+    assert again["mean_costed_return"] == summary["eval_best"]["mean_costed_return"]
+    with pytest.raises(ValueError, match="validation_interval"):
+        _tiny("osmboa", tmp_path / "bad", run_kw={"validation_interval": -1})
+
+
 @pytest.mark.parametrize("agent", ["osmboa", "dmsoa"])
 def test_tiny_training_beats_random_on_trivial_env(agent: str, tmp_path: Path) -> None:
     run_kw = {"total_env_steps": 2000, "eval_episodes": 10}
