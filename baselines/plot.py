@@ -5,10 +5,13 @@
 
 ``curves`` reads every ``<agent>/seed*/episodes.jsonl[.gz]`` under the task folder,
 averages each seed's training episodes in bins of env steps, and draws the mean and
-std over seeds of the costed return, the episode length and the unmeasured :
-measured ratio against env steps. ``raster`` draws the greedy evaluation episodes of
-``eval.json``: for OSMBOA one cell per env step (orange measured, blue not), for DMSOA
-one cell per decision coloured by its ``k`` (blue 1, orange 2, red 3).
+std over seeds of the costed return, the episode length, the unmeasured : measured
+ratio and the success rate (landings on LunarLander; ``baselines/outcomes.py``)
+against env steps, plus the greedy validation return (``validation.jsonl``) where the
+runs have one. ``raster`` draws the greedy evaluation episodes of ``eval_best.json``
+(the best-validated weights; ``eval.json`` without validation): for OSMBOA one cell
+per env step (orange measured, blue not), for DMSOA one cell per decision coloured by
+its ``k`` (blue 1, orange 2, red 3).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import gzip
 import json
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -35,11 +39,23 @@ def read_episodes(run_dir: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in lines if line.strip()]
 
 
+def read_validation(run_dir: Path) -> list[dict[str, Any]]:
+    """The greedy validation log of a run (empty without ``--validation-interval``)."""
+    path = run_dir / "validation.jsonl"
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
 def binned(rows: list[dict[str, Any]], edges: np.ndarray) -> dict[str, np.ndarray]:
-    """Per env-step bin: mean costed return, mean length, pooled ratio (NaN if empty)."""
+    """Per env-step bin: mean costed return, mean length, pooled ratio, success rate.
+
+    Empty bins (and success where the task has no rule) are NaN.
+    """
     steps = np.array([r["env_steps"] for r in rows])
     which = np.digitize(steps, edges) - 1
-    out = {k: np.full(len(edges) - 1, np.nan) for k in ("costed", "length", "ratio")}
+    keys = ("costed", "length", "ratio", "success")
+    out = {k: np.full(len(edges) - 1, np.nan) for k in keys}
     for b in range(len(edges) - 1):
         sel = [r for r, w in zip(rows, which, strict=True) if w == b]
         if not sel:
@@ -49,6 +65,8 @@ def binned(rows: list[dict[str, Any]], edges: np.ndarray) -> dict[str, np.ndarra
         out["costed"][b] = np.mean([r["costed_return"] for r in sel])
         out["length"][b] = length / len(sel)
         out["ratio"][b] = (length - meas) / meas if meas else np.nan
+        outcomes = [r["success"] for r in sel if r.get("success") is not None]
+        out["success"][b] = np.mean(outcomes) if outcomes else np.nan
     return out
 
 
@@ -59,30 +77,53 @@ def curves(task_dir: Path, out: Path, bins: int = 40) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    panels = {
+        "costed": "costed return",
+        "length": "episode length (env steps)",
+        "ratio": "unmeasured : measured",
+        "success": "success rate",
+        "validation": "greedy validation costed return",
+    }
+    fig, grid_axes = plt.subplots(2, 3, figsize=(15, 8))
+    for spare in grid_axes.flat[len(panels) :]:
+        spare.set_visible(False)
+    axes = dict(zip(panels, grid_axes.flat, strict=False))
     for agent_dir in sorted(p for p in task_dir.iterdir() if p.is_dir()):
-        runs = [read_episodes(d) for d in sorted(agent_dir.glob("seed*"))]
-        runs = [r for r in runs if r]
+        seed_dirs = sorted(agent_dir.glob("seed*"))
+        runs = [r for r in (read_episodes(d) for d in seed_dirs) if r]
         if not runs:
             continue
         top = max(r[-1]["env_steps"] for r in runs)
         edges = np.linspace(0, top, bins + 1)
         centres = 0.5 * (edges[1:] + edges[:-1])
         per_seed = [binned(r, edges) for r in runs]
-        for ax, key, label in zip(
-            axes,
-            ("costed", "length", "ratio"),
-            ("costed return", "episode length (env steps)", "unmeasured : measured"),
-            strict=True,
-        ):
-            data = np.array([s[key] for s in per_seed])
-            mean, std = np.nanmean(data, axis=0), np.nanstd(data, axis=0)
-            ax.plot(centres, mean, label=f"{agent_dir.name.upper()} ({len(runs)} seeds)")
-            ax.fill_between(centres, mean - std, mean + std, alpha=0.25)
-            ax.set_xlabel("env steps")
-            ax.set_ylabel(label)
-    axes[0].legend()
-    fig.suptitle(f"{task_dir.name}: training episodes, mean and std over seeds")
+        validations = [v for v in (read_validation(d) for d in seed_dirs) if v]
+        if validations:  # each seed validates at its own episode ends: interpolate
+            grid = np.linspace(0, top, 2 * bins + 1)
+            for s, v in zip(per_seed, validations, strict=False):
+                x = [row["env_steps"] for row in v]
+                y = [row["mean_costed_return"] for row in v]
+                s["validation"] = np.interp(grid, x, y, left=np.nan)
+        label = f"{agent_dir.name.upper()} ({len(runs)} seeds)"
+        for key, ax in axes.items():
+            data = np.array([s[key] for s in per_seed if key in s])
+            if not data.size or np.isnan(data).all():
+                continue
+            xs = grid if key == "validation" else centres
+            with warnings.catch_warnings():  # a bin no seed reached is NaN, as wanted
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean, std = np.nanmean(data, axis=0), np.nanstd(data, axis=0)
+            ax.plot(xs, mean, label=label)
+            ax.fill_between(xs, mean - std, mean + std, alpha=0.25)
+    for key, ax in axes.items():
+        ax.set_xlabel("env steps")
+        ax.set_ylabel(panels[key])
+        if not ax.lines:
+            ax.set_visible(False)
+    axes["costed"].legend()
+    fig.suptitle(
+        f"{task_dir.name}: training episodes (and greedy validation), mean and std over seeds"
+    )
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
@@ -97,7 +138,10 @@ def raster(run_dir: Path, out: Path, episodes: int = 10) -> Path:
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
 
-    evaluation = json.loads((run_dir / "eval.json").read_text())["episodes"][:episodes]
+    source = run_dir / "eval_best.json"
+    if not source.exists():
+        source = run_dir / "eval.json"
+    evaluation = json.loads(source.read_text())["episodes"][:episodes]
     macro = any(k > 1 for e in evaluation for k in e["decision_k"]) or ("dmsoa" in str(run_dir))
     if macro:
         seqs = [e["decision_k"] for e in evaluation]
@@ -125,7 +169,11 @@ def raster(run_dir: Path, out: Path, episodes: int = 10) -> Path:
     bar.ax.set_yticklabels(names)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("episode")
-    ax.set_title(f"{run_dir.parent.parent.name} {run_dir.parent.name.upper()}: greedy episodes")
+    policy = "best-validated" if source.name == "eval_best.json" else "final"
+    ax.set_title(
+        f"{run_dir.parent.parent.name} {run_dir.parent.name.upper()}: greedy episodes "
+        f"({policy} weights)"
+    )
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)

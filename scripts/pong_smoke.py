@@ -1,6 +1,6 @@
 """CPU smoke run of the Pong pipeline for both agents (the GPU run is in baselines/README).
 
-    OPENBLAS_NUM_THREADS=1 python scripts/pong_smoke.py            # both agents, ~5 min
+    OPENBLAS_NUM_THREADS=1 python scripts/pong_smoke.py            # both agents, ~8 min
     python scripts/pong_smoke.py --agents dmsoa --total-env-steps 6000
 
 For each agent it
@@ -12,8 +12,8 @@ For each agent it
 2. reloads the final checkpoint (networks, optimisers, replay of uint8 frames) and fits
    one fixed minibatch of stored transitions with the agent's own ``learn`` step (the
    double-DQN target from the frozen target network, uniform weights), logging its TD
-   loss. The loss must fall: gradients reach every layer from stored frames through
-   both heads.
+   loss. It must fall at least tenfold: gradients reach every layer from stored frames
+   through both heads, and the double-DQN targets are consistent.
 
 Why step 2 and not the training loss: a few thousand env steps are far too few for a
 DQN to learn to predict Pong's points, and those dominate the TD error -- about 7% of
@@ -23,7 +23,8 @@ exactly those transitions as the others' errors fall, so the (IS-weighted) train
 loss can even rise. ``smoke.json`` records both.
 
 Writes ``baselines/results/Pong/<agent>/smoke_cpu/`` (the logs, ``summary.json``,
-``smoke.json``); the checkpoint (replay included, ~170 MB) is deleted afterwards.
+``smoke.json``, ``eval.json``); the checkpoint (replay included, ~230 MB) and the
+untrained weights are deleted afterwards.
 """
 
 from __future__ import annotations
@@ -126,10 +127,11 @@ def smoke(agent: str, total_env_steps: int, fit_updates: int, out_root: Path) ->
             "first": losses[0],
             "last": losses[-1],
         },
-        "loss_decreased": losses[-1] < 0.5 * losses[0],
+        "loss_decreased": losses[-1] < 0.1 * losses[0],
     }
     (out / "smoke.json").write_text(json.dumps(report, indent=1))
     resumed.checkpoint_path.unlink()
+    (out / "weights.pt").unlink()  # 7-13 MB of untrained CNN weights: not worth keeping
     return report
 
 
@@ -138,7 +140,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--agents", nargs="+", default=["dmsoa", "osmboa"])
     parser.add_argument("--total-env-steps", type=int, default=4000)
-    parser.add_argument("--fit-updates", type=int, default=100)
+    parser.add_argument("--fit-updates", type=int, default=1000)
     parser.add_argument("--results-dir", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     failed = []
@@ -155,7 +157,7 @@ def main(argv: list[str] | None = None) -> None:
         if not r["loss_decreased"]:
             failed.append(agent)
     if failed:
-        raise SystemExit(f"the fixed-batch loss did not halve for {failed}")
+        raise SystemExit(f"the fixed-batch loss did not fall tenfold for {failed}")
 
 
 if __name__ == "__main__":

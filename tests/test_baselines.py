@@ -409,11 +409,14 @@ def test_plots_draw_curves_and_raster(tmp_path: Path) -> None:
     for agent in ("osmboa", "dmsoa"):
         for seed in (0, 1):
             out = tmp_path / "Task" / agent / f"seed{seed}"
-            _tiny(agent, out, run_kw={"total_env_steps": 300, "seed": seed}).train()
+            kw = {"total_env_steps": 300, "seed": seed, "validation_interval": 150}
+            _tiny(agent, out, run_kw={**kw, "validation_episodes": 1}).train()
         assert plot.raster(out, tmp_path / f"raster_{agent}.png").stat().st_size > 1000
+        assert plot.read_validation(out)[-1]["env_steps"] >= 300
     assert plot.curves(tmp_path / "Task", tmp_path / "curves.png", bins=5).stat().st_size > 1000
     rows = plot.read_episodes(tmp_path / "Task" / "dmsoa" / "seed0")
-    assert rows and {"costed_return", "extrinsic_return", "length", "measurements"} <= set(rows[0])
+    assert rows and {"costed_return", "length", "measurements", "success"} <= set(rows[0])
+    assert all(isinstance(r["success"], bool) for r in rows)  # CartPole: balanced or not
 
 
 def test_seed_sweep_on_ray_equals_the_local_sweep(tmp_path: Path) -> None:
@@ -442,3 +445,35 @@ def test_seed_sweep_on_ray_equals_the_local_sweep(tmp_path: Path) -> None:
 
     assert summary(tmp_path / "ray") == summary(tmp_path / "local")
     assert summary(tmp_path / "ray")["env_steps"] >= 400
+
+
+def test_task_success_rules() -> None:
+    from types import SimpleNamespace
+
+    from baselines.outcomes import success, task_name
+
+    def gt(terminated: bool, last: float, total: float = 0.0) -> Any:
+        return SimpleNamespace(
+            terminated=terminated,
+            truncated=not terminated,
+            step_extrinsic=(0.5, last),
+            extrinsic_return=total,
+        )
+
+    lander = "ACNOMDP-LunarLander-v0"
+    assert task_name("acnomdp_envs:ACNOMDP-LunarLander-v0") == "LunarLander"
+    assert success(lander, gt(True, 100.0 + 3.2)) is True  # landed: +100 and shaping
+    assert success(lander, gt(True, -100.0 + 8.0)) is False  # crashed
+    assert success(lander, gt(False, 0.3)) is False  # still flying at the time limit
+    assert success("ACNOMDP-CartPole-v0", gt(False, 1.0)) is True
+    assert success("ACNOMDP-Acrobot-v0", gt(True, 0.0)) is True
+    assert success("ACNOMDP-Pong-v0", gt(True, 1.0, total=-3.0)) is False
+    assert success("ACNOMDP-Breakout-v0", gt(True, 1.0)) is None
+    pytest.importorskip("Box2D")
+    env = gym.make(lander, interface="measure")
+    env.reset(seed=0)
+    done = False
+    while not done:  # always measure, fire the main engine: flies off or crashes
+        *_, terminated, truncated, _ = env.step(2 + 4)
+        done = terminated or truncated
+    assert success(lander, env.get_wrapper_attr("ground_truth")) is False
