@@ -13,8 +13,8 @@ from its ``checkpoint.pt``. Runs go to ``baselines/results/<env>/<agent>/seed<N>
 Settings: the paper's (``baselines/configs``) except the budget, counted in env steps
 (the paper trained 500k *decisions*, 750k on LunarLander), and the epsilon decay
 shortened to fit it; see ``PROFILES``. LunarLander (3 seeds: ``--envs LunarLander
---seeds 0 1 2``) runs 300k env steps here for lack of CPU time. Each run uses one
-torch thread; ``--workers`` processes run at once.
+--seeds 0 1 2``) runs the paper's 750k, as env steps, with its epsilon decay. Each run
+uses one torch thread; ``--workers`` processes run at once.
 """
 
 from __future__ import annotations
@@ -55,8 +55,8 @@ PROFILES: dict[str, dict[str, Any]] = {
     },
     "LunarLander": {
         "env_id": "ACNOMDP-LunarLander-v0",
-        "total_env_steps": 300_000,
-        "dqn": {"eps_decay_steps": 120_000},
+        "total_env_steps": 750_000,
+        "dqn": {},  # the paper's budget (750k, here env steps) and epsilon decay (569.5k)
     },
 }
 
