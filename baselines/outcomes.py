@@ -1,14 +1,12 @@
-"""Per-task success, read from the env-side ground truth (never from the agent's view).
+"""Per-task success for the training logs, by the leaderboard's own rules.
 
-The paper counts LunarLander *landings*; the other tasks get the analogous binary
-outcome so every log and table can report a success rate:
+The paper counts LunarLander *landings*; every task gets the success rule its
+leaderboard track uses (``leaderboard.tracks.is_success``, read from the env-side
+ground truth, never from the agent's view), so training logs, baseline tables and the
+leaderboard count success the same way:
 
-* LunarLander: landed -- the episode terminated on the +100 landing bonus (a crash
-  terminates on -100; the last step's extrinsic reward is the bonus plus a shaping
-  difference far smaller than 100, so its sign tells the two apart);
-* CartPole: balanced to the time limit (truncated, not terminated);
-* Acrobot: swung up (terminated before the time limit);
-* Pong: won the game (positive extrinsic return).
+* LunarLander: ``landed`` (terminated on the +100 landing reward; a crash ends on -100);
+* CartPole: ``survive_time_limit``; Acrobot: ``reach_goal``; Pong: ``positive_return``.
 
 Example:
     >>> import gymnasium as gym
@@ -25,17 +23,15 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 from acnomdp_envs.accounting import EpisodeGroundTruth
+from leaderboard.tracks import is_success
 
-_RULES: dict[str, Callable[[EpisodeGroundTruth], bool]] = {
-    "LunarLander": lambda gt: (
-        gt.terminated and bool(gt.step_extrinsic) and gt.step_extrinsic[-1] > 0
-    ),
-    "CartPole": lambda gt: gt.truncated and not gt.terminated,
-    "Acrobot": lambda gt: gt.terminated,
-    "Pong": lambda gt: gt.extrinsic_return > 0,
+#: Task -> the success rule of its leaderboard track (``leaderboard/tracks/*.json``).
+TASK_RULES = {
+    "LunarLander": "landed",
+    "CartPole": "survive_time_limit",
+    "Acrobot": "reach_goal",
+    "Pong": "positive_return",
 }
 
 
@@ -46,5 +42,5 @@ def task_name(env_id: str) -> str:
 
 def success(env_id: str, gt: EpisodeGroundTruth) -> bool | None:
     """Whether the finished episode succeeded (``None``: no rule for this task)."""
-    rule = _RULES.get(task_name(env_id))
-    return None if rule is None else bool(rule(gt))
+    rule = TASK_RULES.get(task_name(env_id))
+    return None if rule is None else is_success(rule, gt)

@@ -202,6 +202,12 @@ class ReplayBuffer:
             p = self.tree.leaf_values(idx) / total
             p_min = self.tree.min / total
             weights = ((n * p) ** -beta / (n * p_min) ** -beta).astype(np.float32)
+        return self.batch_at(idx, weights)
+
+    def batch_at(self, idx: np.ndarray, weights: np.ndarray | None = None) -> Batch:
+        """The stored transitions ``idx`` as a :class:`Batch` (weights default to 1)."""
+        if weights is None:
+            weights = np.ones(len(idx), dtype=np.float32)
         return Batch(
             idx,
             self.obs[idx],

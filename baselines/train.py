@@ -181,6 +181,11 @@ def evaluate(
     return {"episodes": rows, **episode_stats(rows)}
 
 
+def _stats_only(evaluation: dict[str, Any]) -> dict[str, Any]:
+    """An :func:`evaluate` result without its per-episode rows."""
+    return {k: v for k, v in evaluation.items() if k != "episodes"}
+
+
 def episode_stats(rows: list[dict[str, Any]]) -> dict[str, float]:
     """Means over episodes; the ratio pools steps (unmeasured : measured = 1 : x)."""
     if not rows:
@@ -249,7 +254,6 @@ class Trainer:
                 f"got {run.validation_interval} and {run.validation_episodes}"
             )
         self.next_validation = run.validation_interval
-        self.validated_at = -1
         self.best_validation: float | None = None
         self.best_env_steps = -1
 
@@ -280,7 +284,6 @@ class Trainer:
                     "next_checkpoint": self.next_checkpoint,
                     "train_seconds": self.train_seconds,
                     "next_validation": self.next_validation,
-                    "validated_at": self.validated_at,
                     "best_validation": self.best_validation,
                     "best_env_steps": self.best_env_steps,
                 },
@@ -460,11 +463,10 @@ class Trainer:
             self.best_validation, self.best_env_steps = score, self.env_steps
         else:
             candidate.unlink()
-        self.validated_at = self.env_steps
         row = {
             "env_steps": self.env_steps,
             "decisions": self.decisions,
-            **{k: v for k, v in result.items() if k != "episodes"},
+            **_stats_only(result),
             "best": best,
         }
         with (self.out / "validation.jsonl").open("a") as f:
@@ -472,8 +474,9 @@ class Trainer:
 
     def finish(self) -> dict[str, Any]:
         """Save weights, evaluate greedily (final and best-validated), write ``summary.json``."""
-        if self.run.validation_interval and self.validated_at != self.env_steps:
-            self.validate()  # the final weights compete too
+        interval = self.run.validation_interval
+        if interval and self.next_validation - interval != self.env_steps:
+            self.validate()  # the final weights compete too (unless just validated)
         self.save_checkpoint()
         weights = self.out / "weights.pt"
         self.agent.save(weights)
@@ -487,7 +490,7 @@ class Trainer:
             extra = {
                 "best_env_steps": self.best_env_steps,
                 "best_validation_costed_return": self.best_validation,
-                "eval_best": {k: v for k, v in best_eval.items() if k != "episodes"},
+                "eval_best": _stats_only(best_eval),
             }
         tail = [r for r in rows if r["env_steps"] > 0.9 * self.env_steps]
         summary = {
@@ -500,7 +503,7 @@ class Trainer:
             "train_seconds": round(self.train_seconds, 1),
             "env_steps_per_second": round(self.env_steps / max(self.train_seconds, 1e-9), 1),
             "train_last_10pct": episode_stats(tail),
-            "eval": {k: v for k, v in evaluation.items() if k != "episodes"},
+            "eval": _stats_only(evaluation),
             **extra,
         }
         _atomic_json(summary, self.out / "summary.json")

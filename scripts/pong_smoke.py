@@ -59,22 +59,12 @@ def fit_fixed_batch(trainer: Any, updates: int, batch_size: int, seed: int = 0) 
     """TD loss of ``updates`` ``learn`` steps on one fixed, uniformly drawn minibatch."""
     import numpy as np
 
-    from baselines.replay import Batch
-
     agent, replay = trainer.agent, trainer.replay
     frozen = dataclasses.replace(agent.cfg, target_update_interval=10**9)
     for value in agent.values.values():
         value.cfg = frozen  # no target sync while fitting: the targets stay fixed
     idx = np.random.default_rng(seed).choice(len(replay), batch_size, replace=False)
-    batch = Batch(
-        indices=idx,
-        obs=replay.obs[idx],
-        actions=replay.actions[idx],
-        returns=replay.returns[idx],
-        discounts=replay.discounts[idx],
-        next_obs=replay.next_obs[idx],
-        weights=np.ones(batch_size, np.float32),
-    )
+    batch = replay.batch_at(idx)  # uniform weights
     return [float(agent.learn(batch)[1]) for _ in range(updates)]
 
 
@@ -138,11 +128,20 @@ def smoke(agent: str, total_env_steps: int, fit_updates: int, out_root: Path) ->
 def main(argv: list[str] | None = None) -> None:
     """CLI."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--agents", nargs="+", default=["dmsoa", "osmboa"])
+    parser.add_argument(
+        "--agents", nargs="+", choices=["dmsoa", "osmboa"], default=["dmsoa", "osmboa"]
+    )
     parser.add_argument("--total-env-steps", type=int, default=4000)
     parser.add_argument("--fit-updates", type=int, default=1000)
     parser.add_argument("--results-dir", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
+    if args.fit_updates < 1:
+        parser.error(f"--fit-updates must be >= 1; got {args.fit_updates}")
+    if args.total_env_steps <= SMOKE_DQN["learning_starts"]:
+        parser.error(
+            f"--total-env-steps must exceed learning_starts={SMOKE_DQN['learning_starts']}; "
+            f"got {args.total_env_steps}"
+        )
     failed = []
     for agent in args.agents:
         r = smoke(agent, args.total_env_steps, args.fit_updates, args.results_dir)

@@ -462,13 +462,19 @@ def test_task_success_rules() -> None:
 
     lander = "ACNOMDP-LunarLander-v0"
     assert task_name("acnomdp_envs:ACNOMDP-LunarLander-v0") == "LunarLander"
-    assert success(lander, gt(True, 100.0 + 3.2)) is True  # landed: +100 and shaping
-    assert success(lander, gt(True, -100.0 + 8.0)) is False  # crashed
+    assert success(lander, gt(True, 100.0)) is True  # LunarLander ends on exactly +100
+    assert success(lander, gt(True, -100.0)) is False  # or -100 on a crash
     assert success(lander, gt(False, 0.3)) is False  # still flying at the time limit
     assert success("ACNOMDP-CartPole-v0", gt(False, 1.0)) is True
     assert success("ACNOMDP-Acrobot-v0", gt(True, 0.0)) is True
     assert success("ACNOMDP-Pong-v0", gt(True, 1.0, total=-3.0)) is False
     assert success("ACNOMDP-Breakout-v0", gt(True, 1.0)) is None
+    from baselines.outcomes import TASK_RULES
+    from leaderboard.tracks import load_track
+
+    for track in ("cartpole-paper", "acrobot-paper", "lunarlander-paper", "pong-paper"):
+        t = load_track(track)  # the training logs count success as the leaderboard does
+        assert TASK_RULES[task_name(t.env_id)] == t.success
     pytest.importorskip("Box2D")
     env = gym.make(lander, interface="measure")
     env.reset(seed=0)
@@ -477,3 +483,42 @@ def test_task_success_rules() -> None:
         *_, terminated, truncated, _ = env.step(2 + 4)
         done = terminated or truncated
     assert success(lander, env.get_wrapper_attr("ground_truth")) is False
+
+
+def _pong_smoke_module() -> Any:
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "pong_smoke.py"
+    spec = importlib.util.spec_from_file_location("pong_smoke", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_fixed_batch_fit_drives_the_td_loss_down_with_frozen_targets(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """scripts/pong_smoke.py's pipeline check, on a CartPole run (no ALE needed)."""
+    smoke = _pong_smoke_module()
+    t = _tiny("dmsoa", tmp_path)
+    t.train()
+
+    def targets() -> dict[str, Any]:
+        return {
+            k: {p: w.clone() for p, w in v.target.state_dict().items()}
+            for k, v in t.agent.values.items()
+        }
+
+    before = targets()
+    losses = smoke.fit_fixed_batch(t, 300, 16)
+    assert len(losses) == 300 and losses[-1] < 0.1 * losses[0]
+    assert _same_weights(before, targets())  # never synced while fitting
+    for bad, name in (
+        (["--fit-updates", "0"], "--fit-updates"),
+        (["--total-env-steps", "500"], "--total-env-steps"),
+        (["--agents", "dqn"], "--agents"),
+    ):
+        with pytest.raises(SystemExit):
+            smoke.main(bad)
+        assert name in capsys.readouterr().err
