@@ -9,12 +9,14 @@ against the env-side truth.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import acnomdp_envs  # noqa: F401  (registers the ids)
+from acnomdp_envs.config import REWARD_MODES
 
 
 def lean_controller(obs: np.ndarray) -> int:
@@ -61,15 +63,56 @@ def run_demo(
     return rows
 
 
+def _int_at_least(minimum: int) -> Callable[[str], int]:
+    """An argparse ``type``: an integer ``>= minimum`` (argparse names the flag on error)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected an integer >= {minimum}; got {text!r}"
+            ) from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}; got {value}")
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The demo's command line; every bad value is a usage error naming the flag.
+
+    Example:
+        >>> build_parser().parse_args(["--reward-mode", "defer"]).reward_mode
+        'defer'
+    """
+    parser = argparse.ArgumentParser(
+        prog="python -m acnomdp_envs.demo",
+        description=(__doc__ or "").split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        allow_abbrev=False,
+    )
+    parser.add_argument("--episodes", type=_int_at_least(1), default=3, help="episodes to run")
+    parser.add_argument(
+        "--every", type=_int_at_least(1), default=2, help="measure every N env steps"
+    )
+    parser.add_argument(
+        "--seed", type=_int_at_least(0), default=0, help="seed of the first episode"
+    )
+    parser.add_argument(
+        "--reward-mode",
+        choices=REWARD_MODES,
+        default="withhold",
+        help="what happens to the extrinsic reward of an unmeasured step",
+    )
+    return parser
+
+
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--episodes", type=int, default=3)
-    parser.add_argument("--every", type=int, default=2, help="measure every N env steps")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--reward-mode", default="withhold", help="withhold, defer or reveal")
-    args = parser.parse_args(argv)
-    if args.every < 1:
-        parser.error(f"--every must be >= 1; got {args.every}")
+    """Run the demo from the command line (``python -m acnomdp_envs.demo --help``)."""
+    args = build_parser().parse_args(argv)
     rows = run_demo(args.episodes, args.every, args.seed, reward_mode=args.reward_mode)
     print(
         f"ACNOMDP-CartPole-v0 (cost 1.1, bonus, {args.reward_mode}), "
