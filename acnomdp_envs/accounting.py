@@ -22,6 +22,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from acnomdp_envs.config import COST_MODELS, REWARD_MODES, CostModel, RewardMode, check_choice
 
 
@@ -46,6 +48,11 @@ class EpisodeGroundTruth:
         decision_env_steps: Per decision, the env steps it took (its ``k``).
         terminated: Whether the base env terminated.
         truncated: Whether the episode was truncated.
+        step_control: Per env step, the control the base env was actually given (after
+            ``sticky_actions``), as plain Python values (a Box control as a tuple of
+            floats); empty where the wrapper records no controls (multi-agent).
+        sticky_repeats: Env steps on which ``sticky_actions`` applied the previous
+            control instead of the chosen one (the draw fired; the two may coincide).
     """
 
     extrinsic_return: float
@@ -63,6 +70,8 @@ class EpisodeGroundTruth:
     decision_env_steps: tuple[int, ...]
     terminated: bool
     truncated: bool
+    step_control: tuple[Any, ...] = ()
+    sticky_repeats: int = 0
 
     @property
     def unmeasured_per_measured(self) -> float:
@@ -70,6 +79,23 @@ class EpisodeGroundTruth:
         if self.measurements == 0:
             return float("inf") if self.env_steps else 0.0
         return (self.env_steps - self.measurements) / self.measurements
+
+
+def plain_control(control: Any) -> Any:
+    """A control as a plain, hashable Python value (arrays become tuples of scalars).
+
+    Example:
+        >>> plain_control(np.int64(1)), plain_control(np.array([0.5, -1.0], np.float32))
+        (1, (0.5, -1.0))
+    """
+    if isinstance(control, np.ndarray):
+        value = control.tolist()
+        return tuple(value) if isinstance(value, list) else value
+    if isinstance(control, np.generic):
+        return control.item()
+    if isinstance(control, (tuple, list)):
+        return tuple(plain_control(c) for c in control)
+    return control
 
 
 class RewardAccountant:
@@ -111,7 +137,9 @@ class RewardAccountant:
         "measurements",
         "one_step",
         "reward_mode",
+        "step_controls",
         "step_log",
+        "sticky_repeats",
         "terminated",
         "truncated",
         "withheld",
@@ -149,6 +177,10 @@ class RewardAccountant:
         #: Per env step: ``(measured, true extrinsic reward, reward paid)``.
         self.step_log: list[tuple[bool, float, float]] = []
         self.decision_env_steps: list[int] = []
+        #: Per env step, the control applied (appended by the wrapper, not by ``pay``).
+        self.step_controls: list[Any] = []
+        #: Env steps whose control was the previous one by ``sticky_actions``.
+        self.sticky_repeats = 0
 
     @property
     def decisions(self) -> int:
@@ -245,4 +277,6 @@ class RewardAccountant:
             ),
             terminated=self.terminated,
             truncated=self.truncated,
+            step_control=tuple(plain_control(c) for c in self.step_controls),
+            sticky_repeats=self.sticky_repeats,
         )

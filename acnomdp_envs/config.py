@@ -10,6 +10,8 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, Literal, get_args
 
+import numpy as np
+
 CostModel = Literal["bonus", "penalty"]
 RewardMode = Literal["withhold", "defer", "reveal"]
 StaleFill = Literal["last", "zeros", "random", "noisy"]
@@ -52,6 +54,26 @@ def _check_real(name: str, value: object) -> float:
     return value
 
 
+def check_probability(value: object, name: str = "sticky_actions") -> float:
+    """``value`` as a float in ``[0, 1)``; else ``ValueError`` naming ``name``.
+
+    Example:
+        >>> check_probability(0.25)
+        0.25
+        >>> check_probability(1.0)
+        Traceback (most recent call last):
+        ...
+        ValueError: sticky_actions must be a probability in [0, 1); got 1.0
+    """
+    message = f"{name} must be a probability in [0, 1); got {value!r}"
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        raise ValueError(message)  # strings, None, containers: not a number
+    p = float(value)
+    if not 0.0 <= p < 1.0:  # also rejects nan
+        raise ValueError(message)
+    return p
+
+
 @dataclass(frozen=True)
 class ACNOMDPConfig:
     """Everything that defines the AC-NOMDP layer over a base environment.
@@ -78,6 +100,14 @@ class ACNOMDPConfig:
         max_repeat: ``K``, the largest repeat count of the macro interface.
         time_limit: Truncate after this many *environment* steps (not decisions);
             ``None`` for no limit of the wrapper's own.
+        sticky_actions: ``p`` in ``[0, 1)``, sticky controls (Machado et al. 2018, the
+            ALE's protocol, applied to any env): on every env step, macro steps
+            included, with probability ``p`` the previously *applied* control is applied
+            again instead of the chosen one. The draws come from an env-side RNG seeded
+            by ``reset(seed=...)`` (never from anything the agent receives, never from
+            the base env's RNG or the stale-fill RNG). The first env step of an episode
+            has no previous control and always applies the chosen one. ``0`` (default)
+            draws nothing: the env is exactly the one without the option.
 
     Example:
         >>> cfg = ACNOMDPConfig(cost=1.1)
@@ -99,6 +129,7 @@ class ACNOMDPConfig:
     action_encoding: ActionEncoding = "flat"
     max_repeat: int = 3
     time_limit: int | None = None
+    sticky_actions: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cost", _check_real("cost", self.cost))
@@ -136,6 +167,7 @@ class ACNOMDPConfig:
             raise ValueError(
                 f"time_limit must be None or an integer >= 1 (env steps); got {self.time_limit!r}"
             )
+        object.__setattr__(self, "sticky_actions", check_probability(self.sticky_actions))
 
     def with_interface_defaults(self, interface: Interface) -> ACNOMDPConfig:
         """Return a copy with ``obs_flag`` resolved for ``interface``.

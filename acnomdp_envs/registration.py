@@ -114,6 +114,7 @@ def register_envs() -> None:
                 "action_encoding": "flat",
                 "max_repeat": 3,
                 "time_limit": task.time_limit,
+                "sticky_actions": 0.0,
             },
             # The AC-NOMDP wrapper validates every action (with a clear error) and
             # enforces reset-before-step itself, and check_env runs on every id in the

@@ -21,7 +21,13 @@ from gymnasium import spaces
 
 from acnomdp_envs.accounting import EpisodeGroundTruth, RewardAccountant
 from acnomdp_envs.actions import InvalidActionError, MacroActionCodec, MeasureActionCodec
-from acnomdp_envs.config import INTERFACES, ACNOMDPConfig, Interface, check_choice
+from acnomdp_envs.config import (
+    INTERFACES,
+    ACNOMDPConfig,
+    Interface,
+    check_choice,
+    check_probability,
+)
 from acnomdp_envs.multiagent.errors import UnknownAgentError
 from acnomdp_envs.observations import ObservationFormatter
 
@@ -108,6 +114,14 @@ def agent_configs(
     check_choice("interface", interface, INTERFACES)
     if "time_limit" in kwargs:
         raise ValueError(TIME_LIMIT_MESSAGE)
+    if "sticky_actions" in kwargs:
+        # Validated like the single-agent option, but only 0 (off) is implemented here.
+        for agent, p in per_agent("sticky_actions", kwargs["sticky_actions"], agents, 0.0).items():
+            if check_probability(p) != 0.0:
+                raise ValueError(
+                    f"agent {agent!r}: sticky_actions > 0 is not implemented for the "
+                    f"multi-agent wrappers (single-agent and vector envs only); got {p!r}"
+                )
     unknown = sorted(set(kwargs) - set(PER_AGENT_DEFAULTS))
     if unknown:
         raise TypeError(f"unexpected keyword arguments {unknown}")

@@ -14,6 +14,8 @@ stays bounded by the longest live episode, not by the run.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -79,14 +81,17 @@ class BatchAccountant:
         n = self.num_envs
         self.deferred: FloatArray = np.zeros(n)
         # One int64 array for every per-episode count, so a reset zeroes them in one
-        # operation: rows measurements, env_steps, decisions, first log row (global).
-        self._counts: IntArray = np.zeros((4, n), np.int64)
-        self._fresh = np.zeros((4, 1), np.int64)  # the column a new episode starts with
+        # operation: rows measurements, env_steps, decisions, first log row (global),
+        # sticky repeats.
+        self._counts: IntArray = np.zeros((5, n), np.int64)
+        self._fresh = np.zeros((5, 1), np.int64)  # the column a new episode starts with
         #: Per sub-env, the running counts of its current episode (views).
         self.measurements: IntArray = self._counts[0]
         self.env_steps: IntArray = self._counts[1]
         self.decisions: IntArray = self._counts[2]
         self._start: IntArray = self._counts[3]
+        #: Per sub-env, env steps whose control was repeated by ``sticky_actions``.
+        self.sticky_repeats: IntArray = self._counts[4]
         #: How each sub-env's latest step (or decision) ended its episode, if it did.
         self.terminated: BoolArray = np.zeros(n, np.bool_)
         self.truncated: BoolArray = np.zeros(n, np.bool_)
@@ -95,6 +100,7 @@ class BatchAccountant:
         self._log_measured: list[BoolArray] = []
         self._log_reward: list[FloatArray] = []
         self._log_active: list[BoolArray | None] = []
+        self._log_control: list[npt.NDArray[Any] | None] = []
         self._decision_row: list[int] = []
         self._decision_taken: list[IntArray] = []
         self._base = 0
@@ -107,7 +113,11 @@ class BatchAccountant:
         return len(self._log_measured)
 
     def pay(
-        self, r: FloatArray, measured: BoolArray, done: BoolArray
+        self,
+        r: FloatArray,
+        measured: BoolArray,
+        done: BoolArray,
+        control: npt.NDArray[Any] | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Every sub-env takes one env step; return ``(paid, intrinsic, extrinsic)``.
 
@@ -115,6 +125,8 @@ class BatchAccountant:
             r: The true extrinsic rewards (float64; kept by reference in the log).
             measured: Whether each step's next state is measured.
             done: Whether each step ended its episode.
+            control: The controls applied, one row per sub-env (kept by reference:
+                pass an array nobody changes), for the ground truth's ``step_control``.
         """
         self.env_steps += 1
         self.measurements += measured
@@ -131,14 +143,21 @@ class BatchAccountant:
         self._log_measured.append(measured.copy())
         self._log_reward.append(r)
         self._log_active.append(None)
+        self._log_control.append(control)
         return intrinsic + extrinsic, intrinsic, extrinsic
 
     def pay_active(
-        self, r: FloatArray, measured: BoolArray, done: BoolArray, active: BoolArray
+        self,
+        r: FloatArray,
+        measured: BoolArray,
+        done: BoolArray,
+        active: BoolArray,
+        control: npt.NDArray[Any] | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Only the ``active`` sub-envs take an env step; the others pay 0 and keep state.
 
-        ``measured`` and ``done`` must be False outside ``active``.
+        ``measured`` and ``done`` must be False outside ``active``; ``control`` as for
+        :meth:`pay`.
         """
         self.env_steps += active
         self.measurements += measured
@@ -162,6 +181,7 @@ class BatchAccountant:
         self._log_measured.append(measured.copy())
         self._log_reward.append(r)
         self._log_active.append(active.copy())
+        self._log_control.append(control)
         return intrinsic + extrinsic, intrinsic, extrinsic
 
     def end_decisions(self, taken: IntArray, deciding: BoolArray) -> None:
@@ -201,6 +221,7 @@ class BatchAccountant:
         self._log_measured.clear()
         self._log_reward.clear()
         self._log_active.clear()
+        self._log_control.clear()
         self._decision_row.clear()
         self._decision_taken.clear()
         self._base = 0
@@ -214,6 +235,7 @@ class BatchAccountant:
         cut = int(self._start.min()) - self._base
         if cut > 0:
             del self._log_measured[:cut], self._log_reward[:cut], self._log_active[:cut]
+            del self._log_control[:cut]
             self._base += cut
             first = self._base
             keep = next(
@@ -226,19 +248,27 @@ class BatchAccountant:
     # ------------------------------------------------------------------ truth
     def episode_steps(self, i: int) -> tuple[list[bool], list[float]]:
         """Sub-env ``i``'s logged steps this episode: ``(measured, true reward)`` lists."""
+        measured, rewards, _ = self._episode_log(i)
+        return measured, rewards
+
+    def _episode_log(self, i: int) -> tuple[list[bool], list[float], list[Any]]:
         first = int(self._start[i]) - self._base
         measured: list[bool] = []
         rewards: list[float] = []
-        for m, r, a in zip(
+        controls: list[Any] = []
+        for m, r, a, c in zip(
             self._log_measured[first:],
             self._log_reward[first:],
             self._log_active[first:],
+            self._log_control[first:],
             strict=True,
         ):
             if a is None or a[i]:
                 measured.append(bool(m[i]))
                 rewards.append(float(r[i]))
-        return measured, rewards
+                if c is not None:
+                    controls.append(c[i])
+        return measured, rewards, controls
 
     def snapshot(self, i: int) -> EpisodeGroundTruth:
         """The ground truth of sub-env ``i``'s current (or just finished) episode.
@@ -247,7 +277,7 @@ class BatchAccountant:
         truth follows the core's payment table by construction.
         """
         acc = RewardAccountant(self.cost, self.cost_model, self.reward_mode, self.one_step)
-        measured, rewards = self.episode_steps(i)
+        measured, rewards, controls = self._episode_log(i)
         ended = bool(self.terminated[i] or self.truncated[i])
         last = len(rewards) - 1
         for t, (m, r) in enumerate(zip(measured, rewards, strict=True)):
@@ -259,4 +289,6 @@ class BatchAccountant:
                     acc.end_decision(int(taken[i]))
         acc.terminated = bool(self.terminated[i])
         acc.truncated = bool(self.truncated[i])
+        acc.step_controls = controls
+        acc.sticky_repeats = int(self.sticky_repeats[i])
         return acc.snapshot()

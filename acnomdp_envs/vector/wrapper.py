@@ -54,7 +54,8 @@ from acnomdp_envs.vector.cartpole import _sub_env_seeds
 from acnomdp_envs.vector.info import merge_rows, readonly, visible_rows
 from acnomdp_envs.vector.observations import BatchObservationFormatter
 from acnomdp_envs.vector.protocol import PausableVectorEnv
-from acnomdp_envs.wrappers.base import _RNG_SALT
+from acnomdp_envs.vector.streams import StreamPool
+from acnomdp_envs.wrappers.base import _RNG_SALT, _STICKY_BLOCK, _STICKY_SALT
 
 BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.float64]
@@ -70,12 +71,13 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         interface: ``"measure"`` or ``"macro"``.
         **kwargs: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field
             (``cost_model``, ``reward_mode``, ``stale``, ``noise_std``, ``obs_flag``,
-            ``obs_mode``, ``action_encoding``, ``max_repeat``, ``time_limit``).
+            ``obs_mode``, ``action_encoding``, ``max_repeat``, ``time_limit``,
+            ``sticky_actions``).
 
-    Sub-env ``i`` of ``reset(seed=s)`` draws its stale fills from the generator a single
-    env reset with ``s + i`` uses. The env-side truth is :attr:`ground_truth` (one
-    :class:`~acnomdp_envs.EpisodeGroundTruth` per sub-env) and :attr:`last_base_info`;
-    neither is in what the agent receives.
+    Sub-env ``i`` of ``reset(seed=s)`` draws its stale fills and its sticky-action draws
+    from the generators a single env reset with ``s + i`` uses. The env-side truth is
+    :attr:`ground_truth` (one :class:`~acnomdp_envs.EpisodeGroundTruth` per sub-env) and
+    :attr:`last_base_info`; neither is in what the agent receives.
 
     Example:
         >>> from acnomdp_envs.vector import CartPoleBatchVectorEnv
@@ -105,6 +107,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         action_encoding: ActionEncoding = "flat",
         max_repeat: int = 3,
         time_limit: int | None = None,
+        sticky_actions: float = 0.0,
     ) -> None:
         super().__init__(env)
         self.config = ACNOMDPConfig(
@@ -118,6 +121,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             action_encoding=action_encoding,
             max_repeat=max_repeat,
             time_limit=time_limit,
+            sticky_actions=sticky_actions,
         ).with_interface_defaults(interface)
         cfg = self.config
         self.interface: Interface = interface
@@ -166,6 +170,17 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         self._limit_last = np.int64(self._limit - 1)
         self._penalty = cfg.cost_model == "penalty"
         self._rngs = [np.random.default_rng() for _ in range(n)]
+        # Sticky actions (p > 0 only): one uniform per sub-env and env step, from a
+        # stream per sub-env equal to the single env's (seed + i, its own salt).
+        self._sticky = cfg.sticky_actions > 0
+        self._sticky_p = cfg.sticky_actions
+        self._sticky_pool = StreamPool(_uniforms, block=_STICKY_BLOCK)
+        if self._sticky:
+            self._sticky_pool.reset([np.random.default_rng() for _ in range(n)])
+        self._prev_control: npt.NDArray[Any] | None = None  # per sub-env, last applied
+        self._has_prev: BoolArray = np.zeros(n, np.bool_)  # a control applied this episode
+        # The tuple encoding's controls may be the caller's arrays: log a copy of them.
+        self._copy_controls = self._codec.kind == "tuple"
         self._prev_done: BoolArray = np.zeros(n, np.bool_)
         self._any_reset = False
         self._since = np.zeros(n, np.int64)
@@ -205,6 +220,9 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             if s is not None:
                 self._rngs[i] = np.random.default_rng([s, _RNG_SALT])
                 fmt.set_rng(i, self._rngs[i])
+                if self._sticky:
+                    self._sticky_pool.replace(i, np.random.default_rng([s, _STICKY_SALT]))
+        self._has_prev = np.zeros(n, np.bool_)
         fmt.start_episodes(np.ones(n, np.bool_))
         self._accountant.reset()
         everything = np.ones(n, np.bool_)
@@ -231,6 +249,27 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         return fmt.build(everything, self._since), info
 
     # ------------------------------------------------------------------- step
+    def _sticky_controls(self, control: npt.NDArray[Any], rows: BoolArray) -> npt.NDArray[Any]:
+        """The controls applied this env step by the sub-envs ``rows`` (p > 0 only).
+
+        Each sub-env in ``rows`` draws one uniform ``u`` from its sticky stream; where
+        ``u < p`` and it applied a control earlier this episode, it applies that again.
+        """
+        idx = rows.nonzero()[0]
+        u = np.ones(self.num_envs)
+        u[idx] = self._sticky_pool.take_distinct(idx, rows)
+        control = np.asarray(control)
+        prev = self._prev_control
+        if prev is None or prev.shape != control.shape or prev.dtype != control.dtype:
+            prev = self._prev_control = control.copy()
+        stuck = rows & self._has_prev & (u < self._sticky_p)
+        shape = (self.num_envs,) + (1,) * (control.ndim - 1)
+        applied = np.where(stuck.reshape(shape), prev, control)
+        np.copyto(prev, applied, where=rows.reshape(shape))
+        self._has_prev |= rows
+        self._accountant.sticky_repeats += stuck
+        return applied
+
     def step(self, actions: Any) -> tuple[Any, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         """One decision per sub-env (see the class docstring for autoreset and macro)."""
         if self._needs_reset:
@@ -251,6 +290,12 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             measured = measured | resets
         env = self.env
         fmt = self._formatter
+        if self._sticky:
+            if any_reset:
+                self._has_prev &= ~resets  # a new episode: no control applied yet
+            control = self._sticky_controls(control, ~resets if any_reset else self._all)
+        elif self._copy_controls:
+            control = np.array(control)
         if self._pausable:
             rew, terminated, truncated, base_info = env.step_active(control, None)  # type: ignore[attr-defined]
             env.observe(measured, fmt.last)  # type: ignore[attr-defined]
@@ -268,7 +313,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
                 truncated = truncated | hit
                 env.end_episodes(hit)  # type: ignore[attr-defined]
         done = terminated | truncated
-        paid, intrinsic, extrinsic = acc.pay(r, measured, done)
+        paid, intrinsic, extrinsic = acc.pay(r, measured, done, control)
         if any_reset:
             # A NEXT_STEP reset pays nothing: its reward is 0 and nothing is deferred past
             # an episode's end, so only the penalty model's measured cost needs undoing.
@@ -330,6 +375,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         if any_reset:
             acc.start_episodes(resets)  # the reset rows take no env step this decision
             running = ~resets
+            self._has_prev &= running
         else:
             running = np.ones(n, np.bool_)
         deciding = running.copy()
@@ -342,12 +388,18 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         truncated_out = np.zeros(n, np.bool_)
         base_info: dict[str, Any] = {}
         limit = self._limit
+        sticky = self._sticky
+        if self._copy_controls:
+            control = np.array(control)
+        applied = control
         j = 0
         while True:
             active = running & (k > j)
             first_with_resets = j == 0 and any_reset
+            if sticky:  # every env step of a macro step draws
+                applied = self._sticky_controls(control, active)
             rew, terminated, truncated, step_info = env.step_active(
-                control, active | resets if first_with_resets else active
+                applied, active | resets if first_with_resets else active
             )
             r = np.asarray(rew).astype(np.float64)
             if limit:
@@ -357,7 +409,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
                     env.end_episodes(hit)
             done = (terminated | truncated) & active
             measured = active & (done | (k == j + 1))
-            paid, intrinsic, extrinsic = acc.pay_active(r, measured, done, active)
+            paid, intrinsic, extrinsic = acc.pay_active(r, measured, done, active, applied)
             step_rewards[:, j] = paid
             total += paid
             intrinsic_sum += intrinsic
@@ -431,6 +483,11 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         if not self._cache_frames:
             return self.env.render()
         return tuple(f.copy() if isinstance(f, np.ndarray) else f for f in self._frames)
+
+
+def _uniforms(rng: np.random.Generator, b: int) -> npt.NDArray[np.float64]:
+    """``b`` sticky draws: what the single env's ``rng.random(block)`` gives."""
+    return rng.random(b)
 
 
 def _drop(info: dict[str, Any], keys: tuple[str, ...]) -> None:

@@ -23,6 +23,14 @@ from acnomdp_envs.observations import ObservationFormatter
 #: Salt mixed into the reset seed for the wrapper's own RNG (stale fills), so the
 #: wrapper never draws from, and never perturbs, the base env's RNG.
 _RNG_SALT = 0xAC0E
+#: Salt of the sticky-actions RNG: a stream of its own, so that turning sticky actions
+#: on changes neither the base env's draws nor the stale fills'.
+_STICKY_SALT = 0x571C
+#: Sticky draws taken from the generator at a time (a block of B uniforms equals B
+#: consecutive single draws, so the block size does not change the stream).
+_STICKY_BLOCK = 64
+#: "No control applied yet this episode" (the first step never sticks).
+_NO_CONTROL: Any = object()
 
 
 def copy_frame(frame: Any) -> Any:
@@ -57,6 +65,7 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         action_encoding: ActionEncoding = "flat",
         max_repeat: int = 3,
         time_limit: int | None = None,
+        sticky_actions: float = 0.0,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self,
@@ -70,6 +79,7 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
             action_encoding=action_encoding,
             max_repeat=max_repeat,
             time_limit=time_limit,
+            sticky_actions=sticky_actions,
         )
         gym.Wrapper.__init__(self, env)
         self.config = ACNOMDPConfig(
@@ -83,6 +93,7 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
             action_encoding=action_encoding,
             max_repeat=max_repeat,
             time_limit=time_limit,
+            sticky_actions=sticky_actions,
         ).with_interface_defaults(self.interface)
         cfg = self.config
         self._accountant = RewardAccountant(
@@ -98,6 +109,13 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         self.observation_space = self._formatter.observation_space
         self._time_limit = cfg.time_limit or 0  # 0: no limit of our own
         self._rng = np.random.default_rng()
+        # Sticky actions: checked once per env step (a bool) and nothing else at p = 0.
+        self._sticky = cfg.sticky_actions > 0
+        self._sticky_p = cfg.sticky_actions
+        self._sticky_rng = np.random.default_rng()
+        self._sticky_draws: list[float] = []
+        self._sticky_next = 0
+        self._prev_control: Any = _NO_CONTROL
         self._steps_since_measurement = 0
         self._needs_reset = True
         self._frame: Any = None
@@ -134,6 +152,10 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         obs, base_info = self.env.reset(seed=seed, options=options)
         if seed is not None:
             self._rng = np.random.default_rng([seed, _RNG_SALT])
+            if self._sticky:
+                self._sticky_rng = np.random.default_rng([seed, _STICKY_SALT])
+                self._sticky_draws, self._sticky_next = [], 0
+        self._prev_control = _NO_CONTROL
         self._accountant.reset()
         self._formatter.reset(self._rng)
         self._steps_since_measurement = 0
@@ -166,6 +188,23 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         return copy_frame(self._frame)
 
     # ------------------------------------------------------------- helpers
+    def _sticky_control(self, control: Any) -> Any:
+        """The control to apply this env step under ``sticky_actions`` (p > 0 only).
+
+        One uniform ``u`` from the sticky RNG per env step; if ``u < p`` and a control
+        was applied earlier this episode, that control is applied again.
+        """
+        i = self._sticky_next
+        if i == len(self._sticky_draws):
+            self._sticky_draws, i = self._sticky_rng.random(_STICKY_BLOCK).tolist(), 0
+        self._sticky_next = i + 1
+        prev = self._prev_control
+        if self._sticky_draws[i] < self._sticky_p and prev is not _NO_CONTROL:
+            self._accountant.sticky_repeats += 1
+            return prev
+        self._prev_control = control
+        return control
+
     def _check_can_step(self) -> None:
         if self._needs_reset:
             raise gym.error.ResetNeeded(

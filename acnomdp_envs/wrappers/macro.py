@@ -64,11 +64,16 @@ class MacroWrapper(ACNOMDPWrapper):
         terminated = truncated = False
         obs: Any = None
         base_info: dict[str, Any] = {}
+        sticky, log_control = self._sticky, acc.step_controls.append
+        applied = control
         for i in range(k):
             last = i == k - 1
+            if sticky:  # every env step of the macro step draws
+                applied = self._sticky_control(control)
+            log_control(applied)
             # Steps 1..k-1 are never observed: skip their screen where the base allows it.
             obs, reward, terminated, truncated, base_info = (env_step if last else blind_step)(
-                control
+                applied
             )
             if limit and acc.env_steps + 1 >= limit:
                 truncated = True

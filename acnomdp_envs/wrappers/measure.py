@@ -61,6 +61,9 @@ class MeasureWrapper(ACNOMDPWrapper):
         if self._needs_reset:
             self._check_can_step()
         acc = self._accountant
+        if self._sticky:
+            control = self._sticky_control(control)
+        acc.step_controls.append(control)
         step = self._env_step if measure else self._blind_step  # no screen fetch if unseen
         obs, reward, terminated, truncated, base_info = step(control)
         if self._time_limit and acc.env_steps + 1 >= self._time_limit:
