@@ -2,7 +2,8 @@
 
 A small scripted base env (rewards, ending and hidden observations all chosen by
 Hypothesis) is wrapped in :class:`MeasureWrapper` and :class:`MacroWrapper` under every
-``cost_model`` and ``reward_mode``; random action sequences are checked against the
+``cost_model`` and ``reward_mode``, with and without ``sticky_actions``; random action
+sequences are checked against the
 payment table of :mod:`acnomdp_envs.accounting`, both on the env side
 (``env.ground_truth``) and on the agent side (rewards and info returned by ``step``).
 The no-leak tests run two copies of the base env that differ only in the observations
@@ -23,7 +24,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from acnomdp_envs import EpisodeGroundTruth, MacroWrapper, MeasureWrapper
-from acnomdp_envs.wrappers.base import ACNOMDPWrapper
+from acnomdp_envs.wrappers.base import _STICKY_SALT, ACNOMDPWrapper
 
 WRAPPERS = {"measure": MeasureWrapper, "macro": MacroWrapper}
 COST_MODELS = ("bonus", "penalty")
@@ -136,6 +137,7 @@ class Episode:
     actions: tuple[tuple[int, int], ...]  # (control, measure bit) or (control, k)
     warmup: int  # decisions of an abandoned episode before the checked one
     seed: int
+    sticky: float = 0.0  # sticky_actions p
 
 
 @dataclass(frozen=True)
@@ -194,6 +196,8 @@ def episodes(draw: st.DrawFn, interface: str, cost_model: str) -> Episode:
         actions=tuple(actions),
         warmup=draw(st.integers(0, n)),
         seed=draw(st.integers(0, 2**32 - 1)),
+        # Drawn last, so the draws above keep their meaning for a given choice sequence.
+        sticky=draw(st.one_of(st.just(0.0), st.sampled_from([0.3, 0.9]), st.floats(0.0, 0.99))),
     )
 
 
@@ -249,8 +253,32 @@ def make_env(
 ) -> ACNOMDPWrapper:
     base = ScriptedEnv(list(ep.rewards), truncate=ep.truncate, perturb=perturb)
     return WRAPPERS[interface](
-        base, ep.cost, max_repeat=ep.max_repeat, time_limit=ep.time_limit, **kwargs
+        base,
+        ep.cost,
+        max_repeat=ep.max_repeat,
+        time_limit=ep.time_limit,
+        sticky_actions=ep.sticky,
+        **kwargs,
     )
+
+
+def sticky_controls(ep: Episode, sched: Schedule) -> tuple[tuple[int, ...], int]:
+    """The controls the base env should get: the documented sticky rule, replayed.
+
+    One uniform per env step from ``default_rng([seed, 0x571C])`` (the reset seed of the
+    checked episode); where ``u < p`` after the first step the previous applied control
+    repeats. Returns the applied controls and the number of repeats.
+    """
+    u = np.random.default_rng([ep.seed, _STICKY_SALT]).random(sched.n_end)
+    applied: list[int] = []
+    repeats = 0
+    for t, control in enumerate(sched.controls):
+        if t > 0 and u[t] < ep.sticky:
+            applied.append(applied[-1])
+            repeats += 1
+        else:
+            applied.append(control)
+    return tuple(applied), repeats
 
 
 @dataclass
@@ -389,8 +417,13 @@ def test_episode_totals_and_counts_match_the_payment_table(
     assert final["episode_measurements"] == gt.measurements
     assert final["episode_decisions"] == gt.decisions
     assert final["episode_env_steps"] == gt.env_steps
-    # The base env saw exactly the controls of the decisions, each repeated k times.
-    assert tuple(env.unwrapped.controls) == sched.controls
+    # The base env saw exactly the controls of the decisions, each repeated k times
+    # (sticky actions: the documented rule), and the truth records what it was given.
+    applied, repeats = sticky_controls(ep, sched)
+    assert tuple(env.unwrapped.controls) == applied == gt.step_control
+    assert gt.sticky_repeats == repeats
+    if ep.sticky == 0.0:
+        assert applied == sched.controls and repeats == 0
 
     # Once over, the episode refuses further steps and its truth stays frozen.
     with pytest.raises(gym.error.ResetNeeded):

@@ -245,6 +245,9 @@ CARTPOLE_CONFIGS = [
         {"action_encoding": "tuple"},
         {"time_limit": 7, "reward_mode": "defer"},
         {"max_repeat": 5},
+        {"sticky_actions": 0.3},
+        {"sticky_actions": 0.6, "time_limit": 7, "reward_mode": "defer", "stale": "noisy"},
+        {"sticky_actions": 0.4, "action_encoding": "tuple", "max_repeat": 5},
     )
 ]
 
@@ -274,7 +277,14 @@ def _info_normalised(info: dict[str, Any], k_max: int) -> dict[str, Any]:
 
 @pytest.mark.parametrize("interface", INTERFACES)
 @pytest.mark.parametrize(
-    "kwargs", [{}, {"reward_mode": "defer", "stale": "noisy"}, {"time_limit": 5}], ids=str
+    "kwargs",
+    [
+        {},
+        {"reward_mode": "defer", "stale": "noisy"},
+        {"time_limit": 5},
+        {"sticky_actions": 0.5, "stale": "random"},
+    ],
+    ids=str,
 )
 def test_vector_entry_point_equals_sync_bit_for_bit(interface: str, kwargs: dict[str, Any]) -> None:
     """Same seed, same actions: identical batches, rewards, flags and info layout."""
@@ -297,7 +307,11 @@ def test_vector_entry_point_equals_sync_bit_for_bit(interface: str, kwargs: dict
 
 
 @pytest.mark.parametrize("interface", INTERFACES)
-@pytest.mark.parametrize("kwargs", [{}, {"time_limit": 30, "reward_mode": "defer"}], ids=str)
+@pytest.mark.parametrize(
+    "kwargs",
+    [{}, {"time_limit": 30, "reward_mode": "defer"}, {"sticky_actions": 0.5}],
+    ids=str,
+)
 def test_vector_atari_sub_envs_equal_single_envs_of_the_same_protocol(
     interface: str, kwargs: dict[str, Any]
 ) -> None:
@@ -566,14 +580,13 @@ def test_plain_vector_envs_get_the_measure_interface_only() -> None:
         ACNOMDPVectorWrapper(same_step, cost=1.1)
 
 
-def test_generic_layer_over_a_sync_env_equals_the_single_envs() -> None:
+@pytest.mark.parametrize("sticky", [0.0, 0.5])
+def test_generic_layer_over_a_sync_env_equals_the_single_envs(sticky: float) -> None:
     """ACNOMDPVectorWrapper over SyncVectorEnv(CartPole-v1) == MeasureWrapper singles."""
     raw = gym.make_vec("CartPole-v1", num_envs=3, vectorization_mode="sync")
-    envs = ACNOMDPVectorWrapper(raw, cost=1.1, reward_mode="defer", stale="zeros")
-    singles = [
-        MeasureWrapper(gym.make("CartPole-v1"), cost=1.1, reward_mode="defer", stale="zeros")
-        for _ in range(3)
-    ]
+    kw: dict[str, Any] = {"reward_mode": "defer", "stale": "zeros", "sticky_actions": sticky}
+    envs = ACNOMDPVectorWrapper(raw, cost=1.1, **kw)
+    singles = [MeasureWrapper(gym.make("CartPole-v1"), cost=1.1, **kw) for _ in range(3)]
     assert _compare_with_singles(envs, singles, seed=2, steps=120, k_max=3) > 0
 
 
