@@ -84,7 +84,8 @@ def test_measure_steps_follow_the_documented_rule(p: float) -> None:
 def test_every_env_step_of_a_macro_step_draws() -> None:
     """Inside a macro step each of the k env steps draws: the switch can come late."""
     rng = np.random.default_rng(2)
-    decisions = [(int(c), int(k)) for c, k in zip(rng.integers(0, 3, 80), rng.integers(1, 5, 80))]
+    controls, ks = rng.integers(0, 3, 80).tolist(), rng.integers(1, 5, 80).tolist()
+    decisions = list(zip(controls, ks, strict=True))
     env = MacroWrapper(ControlLogEnv(), cost=0.5, max_repeat=4, sticky_actions=0.5)
     env.reset(seed=9)
     chosen: list[int] = []
@@ -111,8 +112,8 @@ def test_first_step_of_every_episode_applies_the_chosen_control() -> None:
 
 
 def test_sticky_rate_is_p() -> None:
-    """Over ~20k CartPole steps (900 episodes) the sticky draw fires on a fraction p of steps (4 sigma),
-    and an alternating control is replaced on that fraction too."""
+    """Over ~20k CartPole steps (900 episodes) the sticky draw fires on a fraction p of
+    the steps, and an alternating control is replaced on p / (1 + p) of them (4 sigma)."""
     p = 0.2
     env = gym.make("ACNOMDP-CartPole-v0", sticky_actions=p, time_limit=500)
     draws = fired = changed = 0
