@@ -65,6 +65,8 @@ class DQNConfig:
             with ``gamma**i`` and bootstraps with ``gamma**k``; ``"per_decision"``
             reproduces the paper's code (plain sum, ``gamma`` per decision).
         frame_stack: Frames stacked by the image preprocessing.
+        shared_torso: DMSOA only: ``Q_c`` and ``Q_m`` share one torso (one CNN instead
+            of two; the control one-hot joins its features) and one optimiser.
     """
 
     gamma: float = 0.99
@@ -91,6 +93,7 @@ class DQNConfig:
     max_grad_norm: float = 0.0
     discount_mode: DiscountMode = "semi_mdp"
     frame_stack: int = 4
+    shared_torso: bool = False
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,10 @@ Both are double DQNs on the same transitions, as in the paper's equations::
     Y^c = R + d Q_c^-(o', argmax_a Q_c(o', a))
     Y^m = R + d Q_m^-((o', a_c'), argmax_k Q_m((o', a_c'), k)),  a_c' = argmax Q_c(o')
 
-with the control entering ``Q_m`` one-hot (constant planes for images). ``R`` and
+with the control entering ``Q_m`` one-hot (constant planes for images). With
+``shared_torso`` both are heads of one network (:class:`~baselines.networks.TwoHeadQNetwork`:
+the control one-hot joins the torso's features), trained with one optimiser on the sum
+of the two losses; the targets are the same. ``R`` and
 ``d`` follow the semi-MDP: a k-step macro action pays ``sum_i gamma**i r_i`` and
 bootstraps with ``gamma**k`` (``discount_mode="per_decision"`` reproduces the paper's
 code: plain sum, ``gamma`` per decision). The flat macro action is
@@ -20,6 +23,7 @@ import numpy as np
 import torch
 
 from baselines.dqn import DoubleQ, DQNAgent
+from baselines.networks import TwoHeadQNetwork
 from baselines.replay import Batch
 
 
@@ -57,11 +61,24 @@ class DMSOA(DQNAgent):
         if n_flat % self.max_repeat:
             raise ValueError(f"Discrete({n_flat}) is not n * max_repeat={self.max_repeat}")
         self.n_controls = n_flat // self.max_repeat
-        self.values = {
-            "q_c": DoubleQ(self._net(self.n_controls), self.cfg, self.device),
-            "q_m": DoubleQ(self._net(self.max_repeat, self.n_controls), self.cfg, self.device),
-        }
-        self.q_c, self.q_m = self.values["q_c"], self.values["q_m"]
+        cfg, shape = self.cfg, self.pipeline.shape
+        if cfg.shared_torso:
+            self.values = {
+                "q": DoubleQ(
+                    lambda: TwoHeadQNetwork(
+                        shape, self.n_controls, self.max_repeat, cfg.network, cfg.hidden_sizes
+                    ),
+                    cfg,
+                    self.device,
+                )
+            }
+            self.q = self.values["q"]
+        else:
+            self.values = {
+                "q_c": DoubleQ(self._net(self.n_controls), cfg, self.device),
+                "q_m": DoubleQ(self._net(self.max_repeat, self.n_controls), cfg, self.device),
+            }
+            self.q_c, self.q_m = self.values["q_c"], self.values["q_m"]
         self._eye = torch.eye(self.n_controls, device=self.device)
         self._gammas = self.cfg.gamma ** np.arange(self.max_repeat + 1)
 
@@ -73,6 +90,13 @@ class DMSOA(DQNAgent):
     def _choose(self, x: np.ndarray, control: int | None) -> tuple[int, int]:
         with torch.no_grad():
             t = self._tensor(x).unsqueeze(0)
+            if self.cfg.shared_torso:
+                net = self._two_head(self.q.online)
+                f = net(t)
+                if control is None:
+                    control = int(net.q_c(f).argmax())
+                k_index = int(net.q_m(f, self._eye[control : control + 1]).argmax())
+                return control, k_index
             if control is None:
                 control = int(self.q_c.online(t).argmax())
             k_index = int(self.q_m.online(t, self._eye[control : control + 1]).argmax())
@@ -106,6 +130,8 @@ class DMSOA(DQNAgent):
         """One step of ``Q_c`` and one of ``Q_m``; priority: the mean of both ``|td|``."""
         obs, actions, returns, discounts, next_obs, weights = self._batch(batch)
         controls, k_index = actions[:, :1], actions[:, 1:]
+        if self.cfg.shared_torso:
+            return self._learn_shared(obs, controls, k_index, returns, discounts, next_obs, weights)
         td_c, loss_c, next_controls = self.q_c.td_update(
             obs, controls, returns, discounts, next_obs, weights
         )
@@ -120,3 +146,36 @@ class DMSOA(DQNAgent):
             self._eye[next_controls[:, 0]],
         )
         return (0.5 * (td_c + td_m)).cpu().numpy(), loss_c + loss_m
+
+    @staticmethod
+    def _two_head(module: torch.nn.Module) -> TwoHeadQNetwork:
+        assert isinstance(module, TwoHeadQNetwork)
+        return module
+
+    def _learn_shared(
+        self,
+        obs: torch.Tensor,
+        controls: torch.Tensor,
+        k_index: torch.Tensor,
+        returns: torch.Tensor,
+        discounts: torch.Tensor,
+        next_obs: torch.Tensor,
+        weights: torch.Tensor,
+    ) -> tuple[np.ndarray, float]:
+        """The same two double-DQN targets, one torso: one step on the summed loss."""
+        net, target = self._two_head(self.q.online), self._two_head(self.q.target)
+        features = net(obs)
+        q_c = net.q_c(features).gather(1, controls).squeeze(1)
+        q_m = net.q_m(features, self._eye[controls[:, 0]]).gather(1, k_index).squeeze(1)
+        with torch.no_grad():
+            next_f = net(next_obs)
+            next_c = net.q_c(next_f).argmax(1, keepdim=True)
+            one_hot = self._eye[next_c[:, 0]]
+            next_k = net.q_m(next_f, one_hot).argmax(1, keepdim=True)
+            target_f = target(next_obs)
+            y_c = returns + discounts * target.q_c(target_f).gather(1, next_c).squeeze(1)
+            y_m = returns + discounts * target.q_m(target_f, one_hot).gather(1, next_k).squeeze(1)
+        loss = self.q.loss(q_c, y_c, weights) + self.q.loss(q_m, y_m, weights)
+        self.q.apply(loss)
+        td = 0.5 * ((y_c - q_c).detach().abs() + (y_m - q_m).detach().abs())
+        return td.cpu().numpy(), float(loss.detach())

@@ -25,6 +25,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from gymnasium import spaces
+from torch import nn
 
 from baselines.config import DQNConfig, apply_overrides, from_dict, to_dict
 from baselines.networks import ObsPipeline, QNetwork
@@ -52,7 +53,7 @@ class DoubleQ:
         (torch.Size([4]), torch.Size([4, 1]))
     """
 
-    def __init__(self, make_net: Callable[[], QNetwork], cfg: DQNConfig, device: str) -> None:
+    def __init__(self, make_net: Callable[[], nn.Module], cfg: DQNConfig, device: str) -> None:
         self.cfg = cfg
         self.online = make_net().to(device)
         self.target = copy.deepcopy(self.online)
@@ -73,7 +74,7 @@ class DoubleQ:
     ) -> tuple[torch.Tensor, float, torch.Tensor]:
         """One gradient step; returns ``(|td|, loss, online argmax at o')``."""
         n = obs.shape[0]
-        if self.online.is_image:  # compute-bound: no backward through o'
+        if getattr(self.online, "is_image", False):  # compute-bound: no backward through o'
             q_all = self.online(obs, cond)
             with torch.no_grad():
                 q_next_online = self.online(next_obs, next_cond)
@@ -87,10 +88,18 @@ class DoubleQ:
             next_q = self.target(next_obs, next_cond).gather(1, next_actions).squeeze(1)
             y = returns + discounts * next_q
         td = y - q
+        loss = self.loss(q, y, weights)
+        self.apply(loss)
+        return td.detach().abs(), float(loss.detach()), next_actions
+
+    def loss(self, q: torch.Tensor, y: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """The IS-weighted loss of values ``q`` against targets ``y`` (MSE or Huber)."""
         if self.cfg.loss == "huber":
-            loss = (weights * F.smooth_l1_loss(q, y, reduction="none")).mean()
-        else:
-            loss = (weights * td.square()).mean()
+            return (weights * F.smooth_l1_loss(q, y, reduction="none")).mean()
+        return (weights * (y - q).square()).mean()
+
+    def apply(self, loss: torch.Tensor) -> None:
+        """One optimiser step on ``loss`` (clipping, update count, target sync)."""
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()  # type: ignore[no-untyped-call]
         if self.cfg.max_grad_norm > 0:
@@ -99,7 +108,6 @@ class DoubleQ:
         self.updates += 1
         if self.updates % self.cfg.target_update_interval == 0:
             self.sync()
-        return td.detach().abs(), float(loss.detach()), next_actions
 
     def sync(self) -> None:
         """Copy (``tau = 1``) or Polyak-average (``tau < 1``) online into target."""

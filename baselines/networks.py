@@ -88,6 +88,63 @@ class QNetwork(nn.Module):
         return out
 
 
+class TwoHeadQNetwork(nn.Module):
+    """DMSOA with one shared torso: ``Q_c(o)`` and ``Q_m(o, a_c)`` from the same features.
+
+    The torso is :class:`QNetwork`'s body up to its last hidden layer (the Nature CNN
+    and its 512 units, or the MLP); ``Q_c`` is a linear head on the features and
+    ``Q_m`` a linear head on the features with the control one-hot appended (the
+    separate-network DMSOA feeds the control in as input planes instead).
+
+    Example:
+        >>> import torch
+        >>> q = TwoHeadQNetwork((4,), n_controls=2, n_repeats=3, hidden_sizes=(16,))
+        >>> f = q(torch.zeros(5, 4))
+        >>> q.q_c(f).shape, q.q_m(f, torch.eye(2)[[0, 1, 0, 1, 0]]).shape
+        (torch.Size([5, 2]), torch.Size([5, 3]))
+    """
+
+    def __init__(
+        self,
+        obs_shape: tuple[int, ...],
+        n_controls: int,
+        n_repeats: int,
+        network: str = "mlp",
+        hidden_sizes: tuple[int, ...] = (128,),
+    ) -> None:
+        super().__init__()
+        base = QNetwork(obs_shape, 1, 0, network, hidden_sizes)
+        self.is_image = base.is_image
+        if base.is_image:
+            assert isinstance(base.head, nn.Sequential)
+            hidden = base.head[0]
+            assert isinstance(hidden, nn.Linear)
+            self.body = nn.Sequential(base.body, hidden, nn.ReLU())
+            size = hidden.out_features
+        else:
+            assert isinstance(base.head, nn.Linear)
+            self.body = base.body
+            size = base.head.in_features
+        self.head_c = nn.Linear(size, n_controls)
+        self.head_m = nn.Linear(size + n_controls, n_repeats)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """The torso's features of a batch of observations."""
+        x = obs.float() / 255.0 if self.is_image else obs
+        out: torch.Tensor = self.body(x)
+        return out
+
+    def q_c(self, features: torch.Tensor) -> torch.Tensor:
+        """Control values."""
+        out: torch.Tensor = self.head_c(features)
+        return out
+
+    def q_m(self, features: torch.Tensor, control_one_hot: torch.Tensor) -> torch.Tensor:
+        """Repeat values given the control (one-hot)."""
+        out: torch.Tensor = self.head_m(torch.cat((features, control_one_hot), dim=1))
+        return out
+
+
 def _area_matrix(src: int, dst: int) -> np.ndarray:
     """``(dst, src)`` weights that average source pixels into ``dst`` bins (area resize)."""
     m = np.zeros((dst, src), dtype=np.float32)

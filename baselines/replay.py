@@ -3,7 +3,9 @@
 Transitions are stored already reduced to ``(obs, action, R, discount, next_obs)``:
 ``R`` is the (n-step, possibly macro) discounted return and ``discount`` the factor
 that multiplies the bootstrap value (0 after a termination, never after a
-truncation: a truncated episode bootstraps from its true next observation).
+truncation: a truncated episode bootstraps from its true next observation). The
+observations live once each in a ring of frames (:class:`ReplayBuffer`); a transition
+refers to its two observations by id, and image stacks are rebuilt when sampled.
 """
 
 from __future__ import annotations
@@ -110,10 +112,27 @@ class Batch:
     weights: np.ndarray
 
 
-class ReplayBuffer:
-    """A ring buffer of reduced transitions; prioritized (Schaul et al.) or uniform.
+#: Frames of slack beyond ``capacity`` (a fraction of it): room for the frames that
+#: belong to no stored transition (episode ends, pending n-step transitions).
+FRAME_SLACK = 1 / 32
 
-    Prioritized sampling is stratified: the total priority is split into
+
+class ReplayBuffer:
+    """Reduced transitions over a ring of single observations; prioritized or uniform.
+
+    **Layout.** Each observation the agent sees is stored *once*, in a ring of frames
+    (:meth:`observe` returns its id); a transition holds the ids of its ``obs`` and
+    ``next_obs`` (``n`` decisions later, or the episode's last observation), its action
+    row, ``R`` and ``discount``. For stacked images (``frame_stack > 1`` or a flag
+    plane: ``(stack [+1], H, W)``) only the newest frame of each stack is stored, with
+    its position in the episode and its freshness; a stack is rebuilt by index exactly
+    as :class:`~baselines.networks.ObsPipeline` built it (the episode's first frame
+    repeated before it, the freshness flag as a constant plane: 255 fresh, 0 stale).
+    Vectors are stored whole. The frame ring holds ``capacity * (1 + FRAME_SLACK)``
+    frames and grows (rarely: very short episodes) when a stored transition would lose
+    a frame.
+
+    **Sampling.** Prioritized sampling is stratified: the total priority is split into
     ``batch_size`` equal segments and one leaf is drawn in each. The importance
     weights are ``(N P(i))**-beta`` normalised by their maximum over the buffer
     (``(N P_min)**-beta``). New transitions get the largest priority seen so far.
@@ -127,15 +146,20 @@ class ReplayBuffer:
         prioritized: Prioritized or uniform replay.
         alpha: Priority exponent.
         eps: Added to ``|td|``.
+        frame_stack: Frames per stacked observation (1: observations stored whole).
+        flag_plane: The stack's last channel is a freshness plane.
 
     Example:
         >>> import numpy as np
         >>> buf = ReplayBuffer(8, (2,), np.float32, 1, np.random.default_rng(0))
+        >>> ids = [buf.observe(np.full(2, t), first=t == 0) for t in range(4)]
         >>> for t in range(3):
-        ...     buf.add(np.full(2, t), np.array([t % 2]), 1.0, 0.99, np.full(2, t + 1))
+        ...     buf.add(ids[t], np.array([t % 2]), 1.0, 0.99, ids[t + 1])
         >>> batch = buf.sample(4, beta=0.4)
         >>> len(buf), batch.obs.shape, float(batch.weights.max())
         (3, (4, 2), 1.0)
+        >>> (batch.next_obs - batch.obs).tolist()[0]  # next_obs is the next observation
+        [1.0, 1.0]
     """
 
     def __init__(
@@ -148,14 +172,36 @@ class ReplayBuffer:
         prioritized: bool = True,
         alpha: float = 0.6,
         eps: float = 1e-6,
+        frame_stack: int = 1,
+        flag_plane: bool = False,
     ) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1; got {capacity}")
         self.capacity = capacity
         self.rng = rng
         self.prioritized = prioritized
         self.alpha = alpha
         self.eps = eps
-        self.obs = np.zeros((capacity, *obs_shape), dtype=obs_dtype)
-        self.next_obs = np.zeros((capacity, *obs_shape), dtype=obs_dtype)
+        self.obs_shape = tuple(obs_shape)
+        self.stacked = frame_stack > 1 or flag_plane
+        self.stack = frame_stack
+        self.flag_plane = flag_plane
+        if self.stacked:
+            if len(obs_shape) < 2 or obs_shape[0] != frame_stack + int(flag_plane):
+                raise ValueError(
+                    f"obs_shape {obs_shape} is not (frame_stack [+ flag plane], ...) with "
+                    f"frame_stack={frame_stack}, flag_plane={flag_plane}"
+                )
+            self.frame_shape = self.obs_shape[1:]
+        else:
+            self.frame_shape = self.obs_shape
+        n_frames = self.frames_for(capacity)
+        self.frames = np.zeros((n_frames, *self.frame_shape), dtype=obs_dtype)
+        self.fresh = np.zeros(n_frames, dtype=bool)
+        self.age = np.zeros(n_frames, dtype=np.uint8)  # position in episode, capped
+        self.frame_count = 0  # frames observed so far (ids are 0, 1, ...)
+        self.obs_id = np.zeros(capacity, dtype=np.int64)
+        self.next_id = np.zeros(capacity, dtype=np.int64)
         self.actions = np.zeros((capacity, action_dims), dtype=np.int64)
         self.returns = np.zeros(capacity, dtype=np.float32)
         self.discounts = np.zeros(capacity, dtype=np.float32)
@@ -163,22 +209,117 @@ class ReplayBuffer:
         self.full = False
         self.tree = SumTree(capacity) if prioritized else None
         self.max_priority = 1.0
+        self._back = np.arange(frame_stack - 1, -1, -1, dtype=np.int64)  # stack slot -> lag
+
+    @staticmethod
+    def frames_for(capacity: int) -> int:
+        """Frames allocated for ``capacity`` transitions (before any growth)."""
+        return capacity + int(capacity * FRAME_SLACK) + 16
+
+    @staticmethod
+    def bytes_for(capacity: int, frame_bytes: int, action_dims: int = 2) -> int:
+        """Bytes a buffer of ``capacity`` transitions allocates (frames and bookkeeping)."""
+        per_frame = frame_bytes + 2  # + fresh, age
+        per_transition = 8 * (2 + action_dims) + 8 + 32  # ids, actions, R, d, tree
+        return ReplayBuffer.frames_for(capacity) * per_frame + capacity * per_transition
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the buffer's arrays."""
+        arrays = [self.frames, self.fresh, self.age, self.obs_id, self.next_id]
+        arrays += [self.actions, self.returns, self.discounts]
+        if self.tree is not None:
+            arrays += [self.tree.sums, self.tree.mins]
+        return int(sum(a.nbytes for a in arrays))
 
     def __len__(self) -> int:
         return self.capacity if self.full else self.pos
 
+    # ------------------------------------------------------------ frames
+    def _oldest_needed(self) -> int:
+        """The id of the oldest frame a stored transition still reads."""
+        if len(self) == 0:
+            return 0  # nothing stored yet: every frame observed is pending
+        oldest = int(self.obs_id[self.pos if self.full else 0])
+        return oldest - int(self.age[oldest % len(self.frames)])
+
+    def _grow(self, needed: int) -> None:
+        """Reallocate the frame ring to hold at least ``needed`` frames (ids kept)."""
+        old_n = len(self.frames)
+        new_n = max(needed, old_n + old_n // 4)
+        ids = np.arange(max(0, self.frame_count - old_n), self.frame_count)
+        for name in ("frames", "fresh", "age"):
+            old = getattr(self, name)
+            new = np.zeros((new_n, *old.shape[1:]), dtype=old.dtype)
+            new[ids % new_n] = old[ids % old_n]
+            setattr(self, name, new)
+
+    def observe(self, obs: np.ndarray, first: bool = False) -> int:
+        """Store the observation that follows the last one (``first``: an episode's
+        reset observation) and return its id for :meth:`add`."""
+        fid = self.frame_count
+        if fid - self._oldest_needed() >= len(self.frames):
+            self._grow(fid - self._oldest_needed() + 1)
+        n = len(self.frames)
+        slot = fid % n
+        if self.stacked:
+            s = self.stack
+            newest = obs[s - 1]
+            if first:
+                ok = all(np.array_equal(obs[i], newest) for i in range(s - 1))
+                age = 0
+            else:
+                prev = (fid - 1) % n
+                ok = s == 1 or np.array_equal(obs[s - 2], self.frames[prev])
+                age = min(int(self.age[prev]) + 1, s - 1)
+            if not ok:
+                raise ValueError(
+                    "observe: the stack does not continue the previous observation "
+                    "(observe every observation of an episode in order, first=True at reset)"
+                )
+            self.frames[slot] = newest
+            self.age[slot] = age
+            self.fresh[slot] = bool(obs[s].flat[0] > 0) if self.flag_plane else True
+        else:
+            self.frames[slot] = obs
+        self.frame_count = fid + 1
+        return fid
+
+    def _stacks(self, ids: np.ndarray) -> np.ndarray:
+        """The observations with frame ids ``ids``, rebuilt."""
+        n = len(self.frames)
+        slots = ids % n
+        if not self.stacked:
+            out: np.ndarray = self.frames[slots]
+            return out
+        s = self.stack
+        lag = np.minimum(self._back[None, :], self.age[slots].astype(np.int64)[:, None])
+        frame_slots = (ids[:, None] - lag) % n
+        out = np.empty((len(ids), *self.obs_shape), dtype=self.frames.dtype)
+        np.take(self.frames, frame_slots, axis=0, out=out[:, :s], mode="clip")
+        if self.flag_plane:
+            out[:, s] = np.where(self.fresh[slots], 255, 0).astype(out.dtype)[:, None, None]
+        return out
+
+    # ------------------------------------------------------- transitions
     def add(
         self,
-        obs: np.ndarray,
+        obs_id: int,
         action: np.ndarray,
         ret: float,
         discount: float,
-        next_obs: np.ndarray,
+        next_obs_id: int,
     ) -> None:
-        """Store one reduced transition (at the highest priority seen so far)."""
+        """Store one reduced transition between two observed frames (at the highest
+        priority seen so far)."""
+        if not 0 <= obs_id < next_obs_id < self.frame_count:
+            raise ValueError(
+                f"add: need 0 <= obs_id < next_obs_id < {self.frame_count} (frames observed); "
+                f"got {obs_id}, {next_obs_id}"
+            )
         i = self.pos
-        self.obs[i] = obs
-        self.next_obs[i] = next_obs
+        self.obs_id[i] = obs_id
+        self.next_id[i] = next_obs_id
         self.actions[i] = action
         self.returns[i] = ret
         self.discounts[i] = discount
@@ -206,15 +347,16 @@ class ReplayBuffer:
 
     def batch_at(self, idx: np.ndarray, weights: np.ndarray | None = None) -> Batch:
         """The stored transitions ``idx`` as a :class:`Batch` (weights default to 1)."""
+        idx = np.asarray(idx, dtype=np.int64)
         if weights is None:
             weights = np.ones(len(idx), dtype=np.float32)
         return Batch(
             idx,
-            self.obs[idx],
+            self._stacks(self.obs_id[idx]),
             self.actions[idx],
             self.returns[idx],
             self.discounts[idx],
-            self.next_obs[idx],
+            self._stacks(self.next_id[idx]),
             weights,
         )
 
@@ -226,38 +368,52 @@ class ReplayBuffer:
         self.max_priority = max(self.max_priority, float(priorities.max()))
         self.tree.update(indices, priorities**self.alpha)
 
+    # -------------------------------------------------------- checkpoints
+    _ARRAYS = ("frames", "fresh", "age", "obs_id", "next_id", "actions", "returns", "discounts")
+
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to resume (arrays, position, tree, RNG state)."""
-        state: dict[str, Any] = {
-            "obs": self.obs,
-            "next_obs": self.next_obs,
-            "actions": self.actions,
-            "returns": self.returns,
-            "discounts": self.discounts,
-            "pos": self.pos,
-            "full": self.full,
-            "max_priority": self.max_priority,
-            "rng": self.rng.bit_generator.state,
-        }
+        """Everything needed to resume: arrays as zero-copy torch tensors (so
+        ``torch.save`` writes them without a pickled copy), position, tree, RNG."""
+        import torch
+
+        state: dict[str, Any] = {k: torch.from_numpy(getattr(self, k)) for k in self._ARRAYS}
+        state.update(
+            frame_count=self.frame_count,
+            pos=self.pos,
+            full=self.full,
+            max_priority=self.max_priority,
+            rng=self.rng.bit_generator.state,
+        )
         if self.tree is not None:
-            state["tree_sums"] = self.tree.sums
-            state["tree_mins"] = self.tree.mins
+            state["tree_sums"] = torch.from_numpy(self.tree.sums)
+            state["tree_mins"] = torch.from_numpy(self.tree.mins)
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`state_dict`."""
-        for name in ("obs", "next_obs", "actions", "returns", "discounts"):
-            getattr(self, name)[...] = state[name]
+        """Restore :meth:`state_dict` (adopts the loaded arrays: no second copy)."""
+
+        def array(value: Any, like: np.ndarray) -> np.ndarray:
+            a = value.numpy() if hasattr(value, "numpy") else np.asarray(value)
+            if a.dtype != like.dtype or a.shape[1:] != like.shape[1:]:
+                raise ValueError(f"replay state {a.dtype}{a.shape} does not fit {like.shape}")
+            return np.ascontiguousarray(a)
+
+        for name in self._ARRAYS:
+            setattr(self, name, array(state[name], getattr(self, name)))
+        self.frame_count = int(state["frame_count"])
         self.pos, self.full = int(state["pos"]), bool(state["full"])
         self.max_priority = float(state["max_priority"])
         self.rng.bit_generator.state = state["rng"]
         if self.tree is not None:
-            self.tree.sums[...] = state["tree_sums"]
-            self.tree.mins[...] = state["tree_mins"]
+            self.tree.sums = array(state["tree_sums"], self.tree.sums)
+            self.tree.mins = array(state["tree_mins"], self.tree.mins)
 
 
 class NStepAccumulator:
     """Folds consecutive transitions of one episode into n-step transitions.
+
+    ``obs`` and ``next_obs`` are passed through untouched (the trainer passes the frame
+    ids of :meth:`ReplayBuffer.observe`).
 
     Each pushed transition carries its own reward (already discounted inside a macro
     step) and its own discount (``gamma**k`` for a k-step macro action in the
@@ -282,9 +438,9 @@ class NStepAccumulator:
             raise ValueError(f"n_step must be >= 1; got {n}")
         self.n = n
         self.sink = sink
-        self.pending: deque[tuple[np.ndarray, np.ndarray, float, float]] = deque()
+        self.pending: deque[tuple[Any, np.ndarray, float, float]] = deque()
 
-    def _emit(self, next_obs: np.ndarray, terminated: bool) -> None:
+    def _emit(self, next_obs: Any, terminated: bool) -> None:
         ret, disc = 0.0, 1.0
         for _, _, r, d in self.pending:
             ret += disc * r
@@ -294,11 +450,11 @@ class NStepAccumulator:
 
     def push(
         self,
-        obs: np.ndarray,
+        obs: Any,
         action: np.ndarray,
         reward: float,
         discount: float,
-        next_obs: np.ndarray,
+        next_obs: Any,
         terminated: bool,
         truncated: bool,
     ) -> None:

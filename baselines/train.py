@@ -109,6 +109,46 @@ def default_out_dir(run: RunConfig) -> Path:
     return Path("runs") / run.env_id / run.agent / f"seed{run.seed}"
 
 
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation (``MemAvailable``, else physical)."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+
+
+#: The share of the available memory a replay may take (the rest: networks, env, OS).
+REPLAY_MEMORY_SHARE = 0.8
+
+
+def check_replay_fits(
+    dqn: DQNConfig,
+    obs_shape: tuple[int, ...],
+    obs_dtype: Any,
+    frame_stack: int,
+    flag_plane: bool,
+    available: int | None = None,
+) -> int:
+    """The replay's bytes; ``ValueError`` naming the figure and the flag if it won't fit."""
+    frame_shape = obs_shape[1:] if frame_stack > 1 or flag_plane else obs_shape
+    frame_bytes = int(np.prod(frame_shape)) * np.dtype(obs_dtype).itemsize
+    need = ReplayBuffer.bytes_for(dqn.buffer_size, frame_bytes)
+    have = available_memory() if available is None else available
+    if need > REPLAY_MEMORY_SHARE * have:
+        per = ReplayBuffer.bytes_for(1_000_000, frame_bytes) / 1_000_000
+        fits = int(REPLAY_MEMORY_SHARE * have / per)
+        raise ValueError(
+            f"the replay of --buffer-size {dqn.buffer_size} needs {need / 2**30:.2f} GiB "
+            f"({frame_bytes} bytes per stored frame) but {have / 2**30:.2f} GiB is available "
+            f"({REPLAY_MEMORY_SHARE:.0%} may go to the replay); lower --buffer-size "
+            f"(about {fits} fits)"
+        )
+    return need
+
+
 def seed_everything(seed: int) -> None:
     """Seed Python's, numpy's global and torch's RNGs (agents and replay own theirs)."""
     random.seed(seed)
@@ -233,19 +273,25 @@ class Trainer:
         seed_everything(run.seed)
         self.env = make_env(run)
         self.agent = make_agent(run, dqn, self.env)
+        pipeline = self.agent.pipeline
+        stack = pipeline.stack if pipeline.is_image else 1
+        check_replay_fits(dqn, pipeline.shape, pipeline.dtype, stack, pipeline.flag_column)
         self.replay = ReplayBuffer(
             dqn.buffer_size,
-            self.agent.pipeline.shape,
-            self.agent.pipeline.dtype,
+            pipeline.shape,
+            pipeline.dtype,
             self.agent.action_dims,
             np.random.default_rng([run.seed, 0x5EED]),
             dqn.prioritized,
             dqn.per_alpha,
             dqn.per_eps,
+            frame_stack=stack,
+            flag_plane=pipeline.flag_column,
         )
         self.nstep = NStepAccumulator(dqn.n_step, self.replay.add)
         self.env_steps = self.decisions = self.transitions = self.episodes = 0
         self.next_checkpoint = run.checkpoint_interval
+        self.learning_resumes_at = dqn.learning_starts  # later after a replay-less resume
         self.next_log = run.log_interval
         self.train_seconds = 0.0
         if run.validation_interval < 0 or run.validation_episodes < 1:
@@ -268,14 +314,21 @@ class Trainer:
         """``<out>/best.pt``: the best-validated weights."""
         return self.out / "best.pt"
 
-    def save_checkpoint(self) -> None:
-        """Write everything to resume at this episode boundary (atomically)."""
+    def save_checkpoint(self, path: Path | None = None, replay: bool = True) -> None:
+        """Write everything to resume at this episode boundary (atomically).
+
+        ``replay=False`` writes a compact checkpoint (networks, optimisers, counters,
+        RNG states, best weights; no replay): a resume from it refills the replay for
+        ``learning_starts`` env steps before learning again, so it is *not* bitwise
+        the uninterrupted run. The replay's arrays are saved as zero-copy tensors.
+        """
         _atomic_save(
             {
                 "run": to_dict(self.run),
                 "dqn": to_dict(self.dqn),
                 "agent": self.agent.state_dict(),
-                "replay": self.replay.state_dict(),
+                "replay": self.replay.state_dict() if replay else None,
+                "replay_rng": self.replay.rng.bit_generator.state,
                 "counters": {
                     "env_steps": self.env_steps,
                     "decisions": self.decisions,
@@ -286,26 +339,39 @@ class Trainer:
                     "next_validation": self.next_validation,
                     "best_validation": self.best_validation,
                     "best_env_steps": self.best_env_steps,
+                    "learning_resumes_at": self.learning_resumes_at,
                 },
                 "best_weights": self.best_path.read_bytes() if self.best_path.exists() else None,
                 "python_rng": random.getstate(),
                 "numpy_rng": np.random.get_state(),
                 "torch_rng": torch.get_rng_state(),
             },
-            self.checkpoint_path,
+            path or self.checkpoint_path,
         )
 
-    def load_checkpoint(self) -> bool:
-        """Resume from ``checkpoint.pt`` if it exists; drop log lines written after it."""
-        if not self.checkpoint_path.exists():
+    def load_checkpoint(self, path: Path | None = None) -> bool:
+        """Resume from ``path`` (default ``checkpoint.pt``) if it exists.
+
+        Log lines written after the checkpoint are dropped; logs missing from the
+        output folder are first copied from the checkpoint's folder (a compact
+        checkpoint published with its logs resumes into a fresh folder).
+        """
+        source = Path(path) if path is not None else self.checkpoint_path
+        if not source.exists():
+            if path is not None:
+                raise ValueError(f"--resume: no checkpoint at {source}")
             return False
-        state = torch.load(self.checkpoint_path, weights_only=False)
+        state = torch.load(source, weights_only=False)
         if from_dict(DQNConfig, state["dqn"]) != self.dqn:
-            raise ValueError(f"{self.checkpoint_path} was written with other DQN settings")
+            raise ValueError(f"{source} was written with other DQN settings")
         self.agent.load_state_dict(state["agent"])
-        self.replay.load_state_dict(state["replay"])
+        if state["replay"] is not None:
+            self.replay.load_state_dict(state["replay"])
         for key, value in state["counters"].items():
             setattr(self, key, value)
+        if state["replay"] is None:  # compact: refill before learning again
+            self.replay.rng.bit_generator.state = state["replay_rng"]
+            self.learning_resumes_at = self.env_steps + self.dqn.learning_starts
         random.setstate(state["python_rng"])
         np.random.set_state(state["numpy_rng"])
         torch.set_rng_state(state["torch_rng"])
@@ -313,6 +379,10 @@ class Trainer:
             self.best_path.unlink(missing_ok=True)
         else:
             self.best_path.write_bytes(state["best_weights"])
+        if source.parent.resolve() != self.out.resolve():
+            for name in ("episodes.jsonl", "train.jsonl", "validation.jsonl"):
+                if (source.parent / name).exists() and not (self.out / name).exists():
+                    (self.out / name).write_bytes((source.parent / name).read_bytes())
         _truncate_lines(self.out / "episodes.jsonl", self.episodes)
         for name in ("train.jsonl", "validation.jsonl"):
             path = self.out / name
@@ -327,10 +397,17 @@ class Trainer:
         return True
 
     # ----------------------------------------------------------------- loop
-    def train(self, resume: bool = False, stop_at: int | None = None) -> dict[str, Any]:
-        """Run to ``total_env_steps``; ``stop_at`` simulates a kill (for tests)."""
+    def train(
+        self, resume: bool | str | Path = False, stop_at: int | None = None
+    ) -> dict[str, Any]:
+        """Run to ``total_env_steps``; ``stop_at`` simulates a kill (for tests).
+
+        ``resume=True`` continues from ``checkpoint.pt`` if there is one; a path
+        continues from that checkpoint file (full or compact).
+        """
         run, dqn, agent, env, replay = self.run, self.dqn, self.agent, self.env, self.replay
-        if not (resume and self.load_checkpoint()):
+        path = None if isinstance(resume, bool) else Path(resume)
+        if not (resume and self.load_checkpoint(path)):
             for name in ("episodes.jsonl", "train.jsonl", "validation.jsonl", "best.pt"):
                 (self.out / name).unlink(missing_ok=True)
         log = (self.out / "episodes.jsonl").open("a")
@@ -354,6 +431,7 @@ class Trainer:
         while self.env_steps < run.total_env_steps:
             obs, info = env.reset(seed=episode_seed(run.seed, self.episodes))
             x = agent.pipeline.reset(obs)
+            x_id = replay.observe(x, first=True)
             losses: list[float] = []
             start_steps = self.env_steps
             done = False
@@ -366,15 +444,16 @@ class Trainer:
                 action, stored = agent.explore(x, epsilon)
                 obs, reward, terminated, truncated, info = env.step(action)
                 next_x = agent.pipeline(obs)
+                next_id = replay.observe(next_x)
                 r, d = agent.transition(float(reward), info)
-                self.nstep.push(x, stored, r, d, next_x, terminated, truncated)
+                self.nstep.push(x_id, stored, r, d, next_id, terminated, truncated)
                 self.env_steps += int(info["env_steps"])
                 self.decisions += 1
                 self.transitions += 1
-                x = next_x
+                x, x_id = next_x, next_id
                 done = terminated or truncated
                 if (
-                    self.env_steps >= dqn.learning_starts
+                    self.env_steps >= self.learning_resumes_at
                     and self.transitions % dqn.train_freq == 0
                     and len(replay) >= dqn.batch_size
                 ):
@@ -510,24 +589,41 @@ class Trainer:
         return summary
 
 
-def parse_args(argv: list[str] | None = None) -> tuple[RunConfig, DQNConfig, bool]:
+def parse_args(argv: list[str] | None = None) -> tuple[RunConfig, DQNConfig, bool | str]:
     """Parse the command line into configs (env/agent defaults, then the flags)."""
     parser = argparse.ArgumentParser(
         prog="python -m baselines.train", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--env", default="ACNOMDP-CartPole-v0", help="an ACNOMDP-* id")
     parser.add_argument("--agent", default="dmsoa", choices=sorted(AGENTS))
-    parser.add_argument("--resume", action="store_true", help="continue from checkpoint.pt")
+    parser.add_argument(
+        "--config",
+        default="",
+        help="a named variant of the paper's config, e.g. 'lean' for Pong on CPU "
+        "(baselines/configs/<env>_<agent>_<variant>.py); default: the paper's",
+    )
+    parser.add_argument(
+        "--resume",
+        nargs="?",
+        const=True,
+        default=False,
+        metavar="CHECKPOINT",
+        help="continue from <out-dir>/checkpoint.pt, or from the checkpoint file given "
+        "(a compact one refills the replay first)",
+    )
     add_config_flags(parser, RunConfig, skip={"env_id", "agent"})
     add_config_flags(parser, DQNConfig, skip=set())
     args = parser.parse_args(argv)
-    run, dqn = get_config(args.env, args.agent)
+    try:
+        run, dqn = get_config(args.env, args.agent, args.config)
+    except ValueError as exc:
+        parser.error(str(exc))
     try:
         run = apply_overrides(run, collect_overrides(args, RunConfig))
         dqn = apply_overrides(dqn, collect_overrides(args, DQNConfig))
     except ValueError as exc:
         parser.error(str(exc))
-    return run, dqn, bool(args.resume)
+    return run, dqn, args.resume
 
 
 def main(argv: list[str] | None = None) -> None:

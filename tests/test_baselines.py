@@ -98,8 +98,9 @@ def test_sum_tree_matches_brute_force() -> None:
 
 def test_per_sampling_and_weights_match_brute_force() -> None:
     buf = ReplayBuffer(16, (1,), np.float32, 1, np.random.default_rng(1), True, 0.6, 1e-6)
+    ids = [buf.observe(np.array([t]), first=t == 0) for t in range(12)]
     for t in range(10):
-        buf.add(np.array([t]), np.array([0]), 0.0, 0.9, np.array([t + 1]))
+        buf.add(ids[t], np.array([0]), 0.0, 0.9, ids[t + 1])
     td = np.arange(10, dtype=np.float64) * 0.5
     buf.update_priorities(np.arange(10), td)
     pri = (td + 1e-6) ** 0.6
@@ -121,16 +122,20 @@ def test_per_sampling_and_weights_match_brute_force() -> None:
         counts += np.bincount(buf.sample(8, 0.4).indices, minlength=10)
     np.testing.assert_allclose(counts / counts.sum(), probs, atol=0.01)
     # new transitions enter at the max priority seen
-    buf.add(np.array([10]), np.array([0]), 0.0, 0.9, np.array([11]))
+    buf.add(ids[10], np.array([0]), 0.0, 0.9, ids[11])
     assert buf.tree is not None
     assert buf.tree.leaf_values(np.array([10]))[0] == pytest.approx((4.5 + 1e-6) ** 0.6)
 
 
 def test_uniform_replay_wraps_around() -> None:
     buf = ReplayBuffer(4, (1,), np.float32, 2, np.random.default_rng(0), prioritized=False)
+    ids = [buf.observe(np.array([t]), first=t == 0) for t in range(7)]
     for t in range(6):
-        buf.add(np.array([t]), np.array([t, 0]), float(t), 0.9, np.array([t + 1]))
+        buf.add(ids[t], np.array([t, 0]), float(t), 0.9, ids[t + 1])
     assert len(buf) == 4 and sorted(buf.returns.tolist()) == [2.0, 3.0, 4.0, 5.0]
+    batch = buf.batch_at(np.arange(4))
+    np.testing.assert_array_equal(batch.obs[:, 0], batch.returns)  # obs t holds t
+    np.testing.assert_array_equal(batch.next_obs[:, 0], batch.returns + 1)
     assert (buf.sample(32, 1.0).weights == 1).all()
 
 
@@ -216,12 +221,14 @@ def test_truncation_bootstraps_from_true_next_observation(tmp_path: Path) -> Non
     t.train()
     n = len(t.replay)
     assert n == 50
-    disc = t.replay.discounts[:n]
-    np.testing.assert_allclose(disc, t.dqn.gamma)  # no terminal: every step bootstraps
+    stored = t.replay.batch_at(np.arange(n))
+    np.testing.assert_allclose(stored.discounts, t.dqn.gamma)  # no terminal: all bootstrap
     last = np.arange(4, n, 5)  # the truncated transitions
-    assert not np.allclose(t.replay.next_obs[last], t.replay.obs[last])
+    assert not np.allclose(stored.next_obs[last], stored.obs[last])
     inner = np.setdiff1d(np.arange(n - 1), last)
-    np.testing.assert_array_equal(t.replay.next_obs[inner], t.replay.obs[inner + 1])
+    np.testing.assert_array_equal(stored.next_obs[inner], stored.obs[inner + 1])
+    # the truncated episode's last observation is stored once, as no transition's obs
+    assert not np.isin(t.replay.next_id[last], t.replay.obs_id[:n]).any()
 
 
 def _weights(t: Trainer) -> dict[str, Any]:
@@ -522,3 +529,90 @@ def test_fixed_batch_fit_drives_the_td_loss_down_with_frozen_targets(
         with pytest.raises(SystemExit):
             smoke.main(bad)
         assert name in capsys.readouterr().err
+
+
+# ------------------------------------------------------- lean Pong config pieces
+def test_shared_torso_dmsoa_targets_by_hand_and_loads(tmp_path: Path) -> None:
+    t = _tiny("dmsoa", tmp_path, shared_torso=True)
+    summary = t.train()
+    agent = t.agent
+    assert list(agent.values) == ["q"] and summary["updates"] > 0
+    net, target = agent.values["q"].online, agent.values["q"].target
+    batch = t.replay.sample(8, 0.5)
+    obs, act, ret, disc, nxt, _ = (torch.as_tensor(a) for a in dataclasses.astuple(batch)[1:])
+    with torch.no_grad():
+        f, fn, ft = net(obs), net(nxt), target(nxt)
+        c_next = net.q_c(fn).argmax(1)
+        eye = torch.eye(agent.n_controls)
+        k_next = net.q_m(fn, eye[c_next]).argmax(1)
+        rows = torch.arange(8)
+        y_c = ret + disc * target.q_c(ft)[rows, c_next]
+        y_m = ret + disc * target.q_m(ft, eye[c_next])[rows, k_next]
+        q_c = net.q_c(f)[rows, act[:, 0]]
+        q_m = net.q_m(f, eye[act[:, 0]])[rows, act[:, 1]]
+        expected = 0.5 * ((y_c - q_c).abs() + (y_m - q_m).abs())
+    td, _ = agent.learn(batch)
+    np.testing.assert_allclose(td, expected.numpy(), rtol=1e-5, atol=1e-6)
+    env = gym.make("ACNOMDP-CartPole-v0", interface="macro")
+    loaded = build_agent(
+        "baselines.dmsoa:DMSOA",
+        env.observation_space,
+        env.action_space,
+        weights=str(tmp_path / "weights.pt"),
+    )
+    assert loaded.cfg.shared_torso  # type: ignore[attr-defined]
+    again = evaluate(t.run, tmp_path / "weights.pt", 2)
+    assert again["mean_costed_return"] == summary["eval"]["mean_costed_return"]
+
+
+def test_a_replay_that_does_not_fit_is_refused_at_start(tmp_path: Path) -> None:
+    from baselines.train import check_replay_fits
+
+    with pytest.raises(ValueError, match=r"--buffer-size 10000000000000 needs .* GiB"):
+        _tiny("osmboa", tmp_path, buffer_size=10**13)
+    _, lean = get_config("ACNOMDP-Pong-v0", "dmsoa", "lean")
+    need = check_replay_fits(lean, (4, 84, 84), np.uint8, 4, False, available=2**30)
+    assert 50_000 * 84 * 84 < need < 1.1 * 50_000 * 84 * 84
+    big = dataclasses.replace(lean, buffer_size=10_000_000)
+    with pytest.raises(ValueError, match=r"68\.\d+ GiB .* 24\.00 GiB .*lower --buffer-size"):
+        check_replay_fits(big, (4, 84, 84), np.uint8, 4, False, available=24 * 2**30)
+
+
+def test_lean_configs_and_the_config_flag() -> None:
+    run, dqn, _ = parse_args(["--env", "ACNOMDP-Pong-v0", "--agent", "dmsoa", "--config", "lean"])
+    paper = get_config("ACNOMDP-Pong-v0", "dmsoa")[1]
+    assert (dqn.train_freq, dqn.shared_torso, run.device, run.torch_threads) == (4, True, "cpu", 1)
+    assert dataclasses.replace(dqn, train_freq=1, shared_torso=False) == paper
+    _, osm = get_config("ACNOMDP-Pong-v0", "osmboa", "lean")
+    assert (osm.train_freq, osm.shared_torso) == (4, False)
+    with pytest.raises(SystemExit):
+        parse_args(["--env", "ACNOMDP-Pong-v0", "--config", "huge"])
+    with pytest.raises(ValueError, match="not one of"):
+        get_config("ACNOMDP-CartPole-v0", "dmsoa", "lean")
+
+
+def test_compact_checkpoint_resumes_into_a_fresh_folder(tmp_path: Path) -> None:
+    kw = {"total_env_steps": 700, "checkpoint_interval": 150}
+    first = _tiny("dmsoa", tmp_path / "a", run_kw=kw)
+    first.train(stop_at=400)
+    first.load_checkpoint()  # the last full checkpoint (an episode end before 400)
+    published = tmp_path / "published"
+    published.mkdir()
+    first.save_checkpoint(published / "compact.pt", replay=False)
+    for name in ("episodes.jsonl", "train.jsonl"):
+        (published / name).write_bytes((tmp_path / "a" / name).read_bytes())
+    full = (tmp_path / "a" / "checkpoint.pt").stat().st_size
+    assert (published / "compact.pt").stat().st_size < full
+    steps, episodes = first.env_steps, first.episodes
+    updates = first.agent.values["q_c"].updates
+    later = _tiny("dmsoa", tmp_path / "b", run_kw=kw)
+    later.load_checkpoint(published / "compact.pt")
+    assert later.env_steps == steps and len(later.replay) == 0
+    assert later.learning_resumes_at == steps + later.dqn.learning_starts  # refill first
+    assert later.agent.values["q_c"].updates == updates
+    summary = _tiny("dmsoa", tmp_path / "b", run_kw=kw).train(resume=published / "compact.pt")
+    assert summary["env_steps"] >= 700 and summary["updates"] > updates
+    rows = [json.loads(line) for line in (tmp_path / "b" / "episodes.jsonl").open()]
+    assert [r["episode"] for r in rows] == list(range(len(rows))) and len(rows) > episodes
+    with pytest.raises(ValueError, match="no checkpoint"):
+        later.load_checkpoint(tmp_path / "missing.pt")

@@ -28,8 +28,22 @@ ENV_MODULES = {
 }
 
 
-def get_config(env_id: str, agent: AgentName) -> tuple[RunConfig, DQNConfig]:
-    """The default configs of ``agent`` on ``env_id``.
+def variants(prefix: str, agent: AgentName) -> list[str]:
+    """The named variants beside the paper's ``<prefix>_<agent>.py`` (``..._<variant>.py``).
+
+    Example:
+        >>> variants("pong", "dmsoa")
+        ['lean']
+    """
+    from importlib import resources
+
+    head = f"{prefix}_{agent}_"
+    names = (p.name for p in resources.files(__name__).iterdir())
+    return sorted(n[len(head) : -3] for n in names if n.startswith(head) and n.endswith(".py"))
+
+
+def get_config(env_id: str, agent: AgentName, variant: str = "") -> tuple[RunConfig, DQNConfig]:
+    """The default configs of ``agent`` on ``env_id`` (``variant``: e.g. ``"lean"``).
 
     Ids without a file of their own get the CartPole settings (vector observations)
     or the Pong settings (ALE games), with ``env_id`` filled in.
@@ -45,6 +59,12 @@ def get_config(env_id: str, agent: AgentName) -> tuple[RunConfig, DQNConfig]:
         env = gym.make(env_id)  # raises for an unknown id
         prefix = "pong" if len(env.observation_space.shape or ()) == 3 else "cartpole"
         env.close()
-    module = importlib.import_module(f"baselines.configs.{prefix}_{agent}")
+    name = f"{prefix}_{agent}"
+    if variant:
+        known = variants(prefix, agent)
+        if variant not in known:
+            raise ValueError(f"config variant {variant!r} of {name} is not one of {known}")
+        name += f"_{variant}"
+    module = importlib.import_module(f"baselines.configs.{name}")
     run: RunConfig = dataclasses.replace(module.RUN, env_id=env_id, agent=agent)
     return run, module.DQN

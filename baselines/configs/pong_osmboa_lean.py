@@ -1,0 +1,25 @@
+"""OSMBOA on ACNOMDP-Pong-v0, compute-lean for CPU: ``--config lean`` (docs/PONG.md).
+
+The paper's settings (``pong_osmboa.py``) with one gradient step every 4 decisions
+(the Nature-DQN / SB3 Atari default) instead of every decision, on the CPU (one torch
+thread) with cheap greedy validation. OSMBOA has one network already.
+"""
+
+import dataclasses
+
+from baselines.config import RunConfig
+from baselines.configs.pong_osmboa import DQN as PAPER
+
+RUN = RunConfig(
+    env_id="ACNOMDP-Pong-v0",
+    agent="osmboa",
+    total_env_steps=1_000_000,
+    eval_episodes=3,
+    validation_interval=100_000,
+    validation_episodes=1,
+    checkpoint_interval=25_000,
+    log_interval=5_000,
+    device="cpu",
+    torch_threads=1,
+)
+DQN = dataclasses.replace(PAPER, train_freq=4)
