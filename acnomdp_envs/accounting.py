@@ -137,7 +137,6 @@ class RewardAccountant:
         "measurements",
         "one_step",
         "reward_mode",
-        "step_controls",
         "step_log",
         "sticky_repeats",
         "terminated",
@@ -174,11 +173,9 @@ class RewardAccountant:
         self.env_steps = 0
         self.terminated = False
         self.truncated = False
-        #: Per env step: ``(measured, true extrinsic reward, reward paid)``.
-        self.step_log: list[tuple[bool, float, float]] = []
+        #: Per env step: ``(measured, true extrinsic reward, reward paid, control applied)``.
+        self.step_log: list[tuple[bool, float, float, Any]] = []
         self.decision_env_steps: list[int] = []
-        #: Per env step, the control applied (appended by the wrapper, not by ``pay``).
-        self.step_controls: list[Any] = []
         #: Env steps whose control was the previous one by ``sticky_actions``.
         self.sticky_repeats = 0
 
@@ -216,13 +213,17 @@ class RewardAccountant:
             "episode_env_steps": self.env_steps,
         }
 
-    def pay(self, r_ext: float, measured: bool, done: bool) -> tuple[float, float, float]:
+    def pay(
+        self, r_ext: float, measured: bool, done: bool, control: Any = None
+    ) -> tuple[float, float, float]:
         """Account one env step; return ``(paid, intrinsic_paid, extrinsic_paid)``.
 
         Args:
             r_ext: The base env's (true) reward for the step.
             measured: Whether the step's next state is measured.
             done: Whether the step ended the episode (terminated or truncated).
+            control: The control the base env was given (for ``step_control``; ``None``
+                where the caller records no controls).
         """
         self.env_steps += 1
         self.extrinsic_return += r_ext
@@ -248,7 +249,7 @@ class RewardAccountant:
             else:
                 extrinsic = r_ext
         paid = intrinsic + extrinsic
-        self.step_log.append((measured, r_ext, paid))
+        self.step_log.append((measured, r_ext, paid, control))
         return paid, intrinsic, extrinsic
 
     def snapshot(self) -> EpisodeGroundTruth:
@@ -277,6 +278,8 @@ class RewardAccountant:
             ),
             terminated=self.terminated,
             truncated=self.truncated,
-            step_control=tuple(plain_control(c) for c in self.step_controls),
+            step_control=(
+                tuple(plain_control(s[3]) for s in log) if log and log[0][3] is not None else ()
+            ),
             sticky_repeats=self.sticky_repeats,
         )

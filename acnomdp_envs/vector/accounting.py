@@ -280,8 +280,9 @@ class BatchAccountant:
         measured, rewards, controls = self._episode_log(i)
         ended = bool(self.terminated[i] or self.truncated[i])
         last = len(rewards) - 1
-        for t, (m, r) in enumerate(zip(measured, rewards, strict=True)):
-            acc.pay(r, m, ended and t == last)
+        steps = zip(measured, rewards, controls or [None] * len(rewards), strict=True)
+        for t, (m, r, c) in enumerate(steps):
+            acc.pay(r, m, ended and t == last, c)
         if not self.one_step:
             start = int(self._start[i])
             for row, taken in zip(self._decision_row, self._decision_taken, strict=True):
@@ -289,6 +290,5 @@ class BatchAccountant:
                     acc.end_decision(int(taken[i]))
         acc.terminated = bool(self.terminated[i])
         acc.truncated = bool(self.truncated[i])
-        acc.step_controls = controls
         acc.sticky_repeats = int(self.sticky_repeats[i])
         return acc.snapshot()

@@ -64,13 +64,12 @@ class MacroWrapper(ACNOMDPWrapper):
         terminated = truncated = False
         obs: Any = None
         base_info: dict[str, Any] = {}
-        sticky, log_control = self._sticky, acc.step_controls.append
+        sticky = self._sticky
         applied = control
         for i in range(k):
             last = i == k - 1
             if sticky:  # every env step of the macro step draws
                 applied = self._sticky_control(control)
-            log_control(applied)
             # Steps 1..k-1 are never observed: skip their screen where the base allows it.
             obs, reward, terminated, truncated, base_info = (env_step if last else blind_step)(
                 applied
@@ -80,7 +79,7 @@ class MacroWrapper(ACNOMDPWrapper):
             done = bool(terminated or truncated)
             if done and not last and self._observe_now is not None:
                 obs = self._observe_now()  # the episode ended early: its end is measured
-            paid, step_intrinsic, step_extrinsic = pay(float(reward), done or last, done)
+            paid, step_intrinsic, step_extrinsic = pay(float(reward), done or last, done, applied)
             step_rewards.append(paid)
             intrinsic += step_intrinsic
             extrinsic += step_extrinsic

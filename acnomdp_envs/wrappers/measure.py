@@ -63,12 +63,13 @@ class MeasureWrapper(ACNOMDPWrapper):
         acc = self._accountant
         if self._sticky:
             control = self._sticky_control(control)
-        acc.step_controls.append(control)
         step = self._env_step if measure else self._blind_step  # no screen fetch if unseen
         obs, reward, terminated, truncated, base_info = step(control)
         if self._time_limit and acc.env_steps + 1 >= self._time_limit:
             truncated = True
-        paid, intrinsic, extrinsic = self._pay(float(reward), measure, terminated or truncated)
+        paid, intrinsic, extrinsic = self._pay(
+            float(reward), measure, terminated or truncated, control
+        )
         self.last_base_info = base_info
         if measure:
             self._steps_since_measurement = 0
