@@ -196,7 +196,10 @@ class ReplayBuffer:
         else:
             self.frame_shape = self.obs_shape
         n_frames = self.frames_for(capacity)
-        self.frames = np.zeros((n_frames, *self.frame_shape), dtype=obs_dtype)
+        # the ring, then two constant frames (0 and 255): the freshness planes, so that
+        # a stack with its flag plane is one gather
+        self.frames = np.zeros((n_frames + 2, *self.frame_shape), dtype=obs_dtype)
+        self.frames[-1] = 255
         self.fresh = np.zeros(n_frames, dtype=bool)
         self.age = np.zeros(n_frames, dtype=np.uint8)  # position in episode, capped
         self.frame_count = 0  # frames observed so far (ids are 0, 1, ...)
@@ -241,26 +244,27 @@ class ReplayBuffer:
         if len(self) == 0:
             return 0  # nothing stored yet: every frame observed is pending
         oldest = int(self.obs_id[self.pos if self.full else 0])
-        return oldest - int(self.age[oldest % len(self.frames)])
+        return oldest - int(self.age[oldest % len(self.age)])
 
     def _grow(self, needed: int) -> None:
         """Reallocate the frame ring to hold at least ``needed`` frames (ids kept)."""
-        old_n = len(self.frames)
+        old_n = len(self.age)
         new_n = max(needed, old_n + old_n // 4)
         ids = np.arange(max(0, self.frame_count - old_n), self.frame_count)
-        for name in ("frames", "fresh", "age"):
+        for name, extra in (("frames", 2), ("fresh", 0), ("age", 0)):
             old = getattr(self, name)
-            new = np.zeros((new_n, *old.shape[1:]), dtype=old.dtype)
+            new = np.zeros((new_n + extra, *old.shape[1:]), dtype=old.dtype)
             new[ids % new_n] = old[ids % old_n]
+            new[new_n:] = old[old_n:]  # the constant frames
             setattr(self, name, new)
 
     def observe(self, obs: np.ndarray, first: bool = False) -> int:
         """Store the observation that follows the last one (``first``: an episode's
         reset observation) and return its id for :meth:`add`."""
         fid = self.frame_count
-        if fid - self._oldest_needed() >= len(self.frames):
+        if fid - self._oldest_needed() >= len(self.age):
             self._grow(fid - self._oldest_needed() + 1)
-        n = len(self.frames)
+        n = len(self.age)
         slot = fid % n
         if self.stacked:
             s = self.stack
@@ -287,18 +291,17 @@ class ReplayBuffer:
 
     def _stacks(self, ids: np.ndarray) -> np.ndarray:
         """The observations with frame ids ``ids``, rebuilt."""
-        n = len(self.frames)
+        n = len(self.age)
         slots = ids % n
         if not self.stacked:
             out: np.ndarray = self.frames[slots]
             return out
-        s = self.stack
         lag = np.minimum(self._back[None, :], self.age[slots].astype(np.int64)[:, None])
         frame_slots = (ids[:, None] - lag) % n
-        out = np.empty((len(ids), *self.obs_shape), dtype=self.frames.dtype)
-        np.take(self.frames, frame_slots, axis=0, out=out[:, :s], mode="clip")
-        if self.flag_plane:
-            out[:, s] = np.where(self.fresh[slots], 255, 0).astype(out.dtype)[:, None, None]
+        if self.flag_plane:  # the constant frame n (0, stale) or n + 1 (255, fresh)
+            flag = n + self.fresh[slots].astype(np.int64)
+            frame_slots = np.concatenate((frame_slots, flag[:, None]), axis=1)
+        out = self.frames[frame_slots]
         return out
 
     # ------------------------------------------------------- transitions

@@ -184,7 +184,7 @@ def memory(args: argparse.Namespace) -> dict[str, Any]:
         "config": args.config or "paper",
         "buffer_size": dqn.buffer_size,
         "frame_bytes": int(np.prod(trainer.replay.frame_shape)),
-        "frames_allocated": len(trainer.replay.frames),
+        "frames_allocated": len(trainer.replay.age),
         "replay_nbytes_gib": round(trainer.replay.nbytes / gib, 3),
         "frames_stored_gib": round(dqn.buffer_size * trainer.replay.frames[0].nbytes / gib, 3),
         "old_layout_gib": round(

@@ -163,7 +163,7 @@ def test_pong_batches_equal_the_stacked_layout(
         assert (planes == 0).any() and (planes == 255).any()
     new, _ = replay_both(stream, shape, capacity=300, n_step=3, prioritized=prioritized)
     assert new.frame_count > 2 * new.capacity  # wrapped around more than twice
-    assert len(new.frames) == ReplayBuffer.frames_for(300)  # long episodes: no growth
+    assert len(new.age) == ReplayBuffer.frames_for(300)  # long episodes: no growth
 
 
 @pytest.mark.parametrize("interface", ["measure", "macro"])
@@ -173,7 +173,7 @@ def test_short_episodes_terminations_and_growth(interface: str) -> None:
     new, _ = replay_both(stream, shape, capacity=40, n_step=3, prioritized=True)
     # with episodes of ~3 decisions, one frame in four belongs to no transition: the
     # ring grows past its initial slack instead of losing a stored transition's frame
-    assert len(new.frames) > ReplayBuffer.frames_for(40)
+    assert len(new.age) > ReplayBuffer.frames_for(40)
 
 
 def test_observe_rejects_an_out_of_order_stream() -> None:
