@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -185,13 +186,88 @@ def apply_overrides(cfg: C, overrides: dict[str, str]) -> C:
     return dataclasses.replace(cfg, **changes)
 
 
-def add_config_flags(parser: argparse.ArgumentParser, cls: type[Any], skip: set[str]) -> None:
-    """Add one ``--field-name`` string flag per field of ``cls`` (parsed later)."""
-    group = parser.add_argument_group(cls.__name__)
+def field_docs(cls: type[Any]) -> dict[str, str]:
+    """The one-paragraph doc of each field, from the ``Attributes:`` section of ``cls``.
+
+    Example:
+        >>> field_docs(DQNConfig)["lr"]
+        'Adam learning rate.'
+    """
+    docs: dict[str, str] = {}
+    lines = (cls.__doc__ or "").splitlines()
+    if "    Attributes:" not in lines:
+        return docs
+    name = None
+    for line in lines[lines.index("    Attributes:") + 1 :]:
+        match = re.match(r"^ {8}(\w+): (.*)$", line)
+        if match:
+            name = match.group(1)
+            docs[name] = match.group(2)
+        elif name and line.startswith(" " * 12):
+            docs[name] += " " + line.strip()
+        elif line.strip():
+            break
+    return {k: v.replace("``", "") for k, v in docs.items()}
+
+
+def _metavar(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        return "{" + ",".join(str(a) for a in typing.get_args(tp)) + "}"
+    if origin is tuple:
+        return "N,N,..."
+    if origin is dict:
+        return "JSON"
+    if origin in (typing.Union, types.UnionType):
+        return _metavar(next(a for a in typing.get_args(tp) if a is not type(None)))
+    return {bool: "BOOL", int: "INT", float: "FLOAT"}.get(tp, "STR")
+
+
+def format_value(value: Any) -> str:
+    """A field value as it is written on the command line.
+
+    Example:
+        >>> format_value((128, 128)), format_value(True), format_value(""), format_value({})
+        ('128,128', 'true', "''", '{}')
+    """
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, tuple):
+        return ",".join(str(v) for v in value)
+    if isinstance(value, dict):
+        return json.dumps(value)
+    if value == "":
+        return "''"
+    return str(value)
+
+
+def add_config_flags(
+    parser: argparse.ArgumentParser,
+    cls: type[Any],
+    skip: set[str],
+    defaults: Any = None,
+    title: str | None = None,
+) -> None:
+    """Add one ``--field-name`` flag per field of ``cls`` (parsed later, as strings).
+
+    The help of each flag is the field's doc and its default (from ``defaults``, an
+    instance of ``cls``; else the class default).
+    """
+    group = parser.add_argument_group(title or cls.__name__)
+    docs, hints = field_docs(cls), _hints(cls)
+    base = defaults if defaults is not None else cls()
     for f in dataclasses.fields(cls):
         if f.name in skip:
             continue
-        group.add_argument("--" + f.name.replace("_", "-"), dest=f.name, default=None, metavar="V")
+        text = docs.get(f.name, "")
+        help_text = f"{text} (default: {format_value(getattr(base, f.name))})".strip()
+        group.add_argument(
+            "--" + f.name.replace("_", "-"),
+            dest=f.name,
+            default=None,
+            metavar=_metavar(hints[f.name]),
+            help=help_text.replace("%", "%%"),
+        )
 
 
 def collect_overrides(args: argparse.Namespace, cls: type[Any]) -> dict[str, str]:

@@ -35,6 +35,7 @@ import json
 import os
 import random
 import sys
+import textwrap
 import time
 from collections import deque
 from collections.abc import Callable
@@ -589,18 +590,48 @@ class Trainer:
         return summary
 
 
-def parse_args(argv: list[str] | None = None) -> tuple[RunConfig, DQNConfig, bool | str]:
-    """Parse the command line into configs (env/agent defaults, then the flags)."""
+DEFAULT_ENV, DEFAULT_AGENT = "ACNOMDP-CartPole-v0", "dmsoa"
+
+
+def build_parser(
+    env: str = DEFAULT_ENV, agent: str = DEFAULT_AGENT, variant: str = ""
+) -> argparse.ArgumentParser:
+    """The command line, its defaults (and help) from the config of ``env``/``agent``."""
+    run, dqn = get_config(env, agent, variant)  # type: ignore[arg-type]
+    bare_run, _ = get_config(DEFAULT_ENV, DEFAULT_AGENT)
     parser = argparse.ArgumentParser(
-        prog="python -m baselines.train", description=__doc__.split("\n")[0]
+        prog="python -m baselines.train",
+        description=__doc__.splitlines()[0].replace("``", "")
+        + "\n\n"
+        + textwrap.fill(
+            "The defaults come from the paper's config of the "
+            "chosen --env and --agent (baselines/configs/<env>_<agent>.py, or a --config "
+            "variant); every field of it is a flag below. A bare run (no flags) trains "
+            f"{DEFAULT_AGENT.upper()} on {DEFAULT_ENV} for {bare_run.total_env_steps:,} env "
+            "steps (the paper's budget; the published CartPole runs used --total-env-steps "
+            "200000) and writes runs/<env>/<agent>/seed<N>/. Flags shown with the defaults "
+            f"of {env} {agent}{' ' + variant if variant else ''}: pass --env/--agent/--config "
+            "with --help to see another config's.",
+            width=88,
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        allow_abbrev=False,
     )
-    parser.add_argument("--env", default="ACNOMDP-CartPole-v0", help="an ACNOMDP-* id")
-    parser.add_argument("--agent", default="dmsoa", choices=sorted(AGENTS))
+    parser.add_argument(
+        "--env", default=env, metavar="ID", help=f"an ACNOMDP-* id (default: {DEFAULT_ENV})"
+    )
+    parser.add_argument(
+        "--agent",
+        default=agent,
+        choices=sorted(AGENTS),
+        help=f"osmboa (measure interface) or dmsoa (macro interface) (default: {DEFAULT_AGENT})",
+    )
     parser.add_argument(
         "--config",
-        default="",
+        default=variant,
+        metavar="VARIANT",
         help="a named variant of the paper's config, e.g. 'lean' for Pong on CPU "
-        "(baselines/configs/<env>_<agent>_<variant>.py); default: the paper's",
+        "(baselines/configs/<env>_<agent>_<variant>.py) (default: '', the paper's)",
     )
     parser.add_argument(
         "--resume",
@@ -609,19 +640,30 @@ def parse_args(argv: list[str] | None = None) -> tuple[RunConfig, DQNConfig, boo
         default=False,
         metavar="CHECKPOINT",
         help="continue from <out-dir>/checkpoint.pt, or from the checkpoint file given "
-        "(a compact one refills the replay first)",
+        "(a compact one refills the replay first) (default: off, a fresh run)",
     )
-    add_config_flags(parser, RunConfig, skip={"env_id", "agent"})
-    add_config_flags(parser, DQNConfig, skip=set())
+    add_config_flags(parser, RunConfig, skip={"env_id", "agent"}, defaults=run, title="run")
+    add_config_flags(parser, DQNConfig, skip=set(), defaults=dqn, title="learner")
+    return parser
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[RunConfig, DQNConfig, bool | str]:
+    """Parse the command line into configs (env/agent defaults, then the flags)."""
+    pre = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    pre.add_argument("--env", default=DEFAULT_ENV)
+    pre.add_argument("--agent", default=DEFAULT_AGENT)
+    pre.add_argument("--config", default="")
+    known, _ = pre.parse_known_args(argv)
+    try:
+        parser = build_parser(known.env, known.agent, known.config)
+    except Exception:  # an unknown id, agent or variant: the full parser reports it
+        parser = build_parser()
     args = parser.parse_args(argv)
     try:
         run, dqn = get_config(args.env, args.agent, args.config)
-    except ValueError as exc:
-        parser.error(str(exc))
-    try:
         run = apply_overrides(run, collect_overrides(args, RunConfig))
         dqn = apply_overrides(dqn, collect_overrides(args, DQNConfig))
-    except ValueError as exc:
+    except Exception as exc:
         parser.error(str(exc))
     return run, dqn, args.resume
 

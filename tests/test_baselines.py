@@ -616,3 +616,27 @@ def test_compact_checkpoint_resumes_into_a_fresh_folder(tmp_path: Path) -> None:
     assert [r["episode"] for r in rows] == list(range(len(rows))) and len(rows) > episodes
     with pytest.raises(ValueError, match="no checkpoint"):
         later.load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_cli_help_documents_every_flag_and_refuses_prefixes(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from baselines.train import build_parser
+
+    parser = build_parser("ACNOMDP-Pong-v0", "dmsoa", "lean")
+    flags = [a for a in parser._actions if a.option_strings and a.dest != "help"]
+    assert len(flags) == 4 + len(dataclasses.fields(RunConfig)) - 2 + len(
+        dataclasses.fields(DQNConfig)
+    )
+    for action in flags:
+        assert action.help and "(default: " in action.help, action.option_strings
+    helps = {a.dest: a.help for a in flags}
+    assert helps["train_freq"].endswith("(default: 4)")  # the lean config's defaults
+    assert helps["lr"] == "Adam learning rate. (default: 0.0001)"
+    with pytest.raises(SystemExit):
+        parse_args(["--hidden-size", "64"])  # a prefix of --hidden-sizes
+    assert "unrecognized arguments: --hidden-size" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parse_args(["--help"])
+    text = capsys.readouterr().out
+    assert "A bare run (no flags) trains DMSOA on ACNOMDP-CartPole-v0 for 500,000 env" in text
