@@ -598,7 +598,7 @@ def build_parser(
 ) -> argparse.ArgumentParser:
     """The command line, its defaults (and help) from the config of ``env``/``agent``."""
     run, dqn = get_config(env, agent, variant)  # type: ignore[arg-type]
-    bare_run, _ = get_config(DEFAULT_ENV, DEFAULT_AGENT)
+    bare_run, _ = get_config(DEFAULT_ENV, "dmsoa")
     parser = argparse.ArgumentParser(
         prog="python -m baselines.train",
         description=__doc__.splitlines()[0].replace("``", "")
