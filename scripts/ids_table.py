@@ -1,20 +1,63 @@
 """Write docs/ENVIRONMENTS.md: every registered id with its defaults.
 
-Usage: ``python scripts/ids_table.py``
+Usage: ``python scripts/ids_table.py`` (writes the file) or
+``python scripts/ids_table.py --check`` (exit 1 if the file is out of date).
+The documentation site builds the same table (``docs/_ext/acnomdp_docs.py`` imports
+:func:`table_rows`), with one page per id.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import sys
+from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from acnomdp_envs.defaults import TASKS
 
 ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "docs" / "ENVIRONMENTS.md"
+HEADER = (
+    "| id | base env | default cost | source | random r/step | time limit (env steps) | extra |",
+    "|---|---|---|---|---|---|---|",
+)
 
 
-def main() -> None:
-    derived = json.loads((ROOT / "acnomdp_envs" / "derived_costs.json").read_text())["tasks"]
+def derived_costs() -> dict[str, dict[str, Any]]:
+    """The random-rollout table shipped with the package (``derived_costs.json``)."""
+    text = resources.files("acnomdp_envs").joinpath("derived_costs.json").read_text()
+    table: dict[str, dict[str, Any]] = json.loads(text)["tasks"]
+    return table
+
+
+def random_reward(name: str, derived: dict[str, dict[str, Any]]) -> str:
+    """The mean per-step extrinsic reward of random rollouts of ``name``, or ``""``."""
+    mean = derived.get(name, {}).get("mean_reward_per_step")
+    return "" if mean is None else f"{mean:+.4g}"
+
+
+def table_rows(link: str | None = None) -> list[str]:
+    """One Markdown table row per registered id; ``link`` formats the id cell.
+
+    ``link`` is a format string with ``{name}`` and ``{env_id}`` (the docs site
+    links every id to its page); without it the id is shown as code.
+    """
+    derived = derived_costs()
+    rows = []
+    for task in TASKS.values():
+        cell = f"`{task.env_id}`" if link is None else link.format(**vars(task), env_id=task.env_id)
+        rows.append(
+            f"| {cell} | `{task.base_id}` | {task.cost} | {task.cost_source} | "
+            f"{random_reward(task.name, derived)} | {task.time_limit or 'base env'} | "
+            f"{task.extra or ''} |"
+        )
+    return rows
+
+
+def render() -> str:
+    """The text of docs/ENVIRONMENTS.md."""
     lines = [
         "# Registered environments",
         "",
@@ -26,24 +69,31 @@ def main() -> None:
         "paper's heuristic, from which every cost not given by the paper is taken.",
         "Atari ids use the ALE v5 protocol written out as kwargs: RGB frames, frameskip 4,",
         "repeat_action_probability 0.25, minimal action set, 108,000 frames at most.",
+        "The documentation site has one page per id (`docs/`, built with Sphinx).",
         "",
-        "| id | base env | default cost | source | random r/step | time limit (env steps)"
-        " | extra |",
-        "|---|---|---|---|---|---|---|",
+        *HEADER,
+        *table_rows(),
     ]
-    for task in TASKS.values():
-        row = derived.get(task.name, {})
-        mean = row.get("mean_reward_per_step")
-        lines.append(
-            f"| `{task.env_id}` | `{task.base_id}` | {task.cost} | {task.cost_source} | "
-            f"{'' if mean is None else f'{mean:+.4g}'} | {task.time_limit or 'base env'} | "
-            f"{task.extra or ''} |"
-        )
-    out = ROOT / "docs" / "ENVIRONMENTS.md"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text("\n".join(lines) + "\n")
-    print(f"wrote {len(TASKS)} ids to {out}")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None)
+    parser.add_argument("--check", action="store_true", help="only check the file is current")
+    args = parser.parse_args(argv)
+    text = render()
+    if args.check:
+        current = OUT.read_text() if OUT.is_file() else ""
+        if current != text:
+            print(f"{OUT} is out of date: run python scripts/ids_table.py", file=sys.stderr)
+            return 1
+        print(f"{OUT} is current ({len(TASKS)} ids)")
+        return 0
+    OUT.parent.mkdir(exist_ok=True)
+    OUT.write_text(text)
+    print(f"wrote {len(TASKS)} ids to {OUT}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,0 +1,342 @@
+"""The documentation site builds with warnings as errors and its pages load cleanly.
+
+The build (``sphinx-build -W --keep-going``) runs once per session into a tmp dir;
+skipped when the ``docs`` extra is not installed (``.[all]`` includes it). The pages
+are opened in Debian's headless chromium through the DevTools protocol over a pipe,
+which reports every uncaught exception, ``console.error`` and failed resource load.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import http.server
+import json
+import os
+import re
+import select
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+
+for _module in ("sphinx", "furo", "myst_parser"):
+    pytest.importorskip(_module, reason="the docs extra is not installed (pip install -e .[docs])")
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Build the site once; any Sphinx warning fails the build."""
+    out = tmp_path_factory.mktemp("docs") / "html"
+    proc = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", DOCS, out],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+        env={**os.environ, "PYTHONHASHSEED": "0"},
+    )
+    assert proc.returncode == 0, f"sphinx-build failed:\n{proc.stdout}\n{proc.stderr}"
+    assert proc.stderr.strip() == "", proc.stderr
+    return out
+
+
+def test_build_leaves_the_tree_clean(site: Path) -> None:
+    """Generated sources go under the build dir, never into docs/."""
+    status = subprocess.run(
+        ["git", "status", "--porcelain", "--ignored", "--", "docs"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=True,
+    ).stdout
+    assert "generated" not in status and ".doctrees" not in status, status
+    assert (site / ".doctrees" / "generated-sources" / "environments" / "index.md").is_file()
+
+
+def test_one_page_per_registered_id(site: Path) -> None:
+    """Every registered id has its page, listed on the environments index."""
+    from acnomdp_envs import TASKS
+
+    index = (site / "environments" / "index.html").read_text()
+    for name in TASKS:
+        page = site / "environments" / f"{name}.html"
+        assert page.is_file(), name
+        assert f'href="{name}.html"' in index, name
+    pong = (site / "environments" / "Pong.html").read_text()
+    assert "ALE/Pong-v5" in pong and "0.001" in pong and "frameskip" in pong
+    cartpole = (site / "environments" / "CartPole.html").read_text()
+    assert "Discrete(4)" in cartpole and "Discrete(6)" in cartpole
+
+
+def test_api_reference_covers_the_packages(site: Path) -> None:
+    """autodoc rendered the public classes of every package."""
+    expected = {
+        "acnomdp_envs": ["acnomdp_envs.MeasureWrapper", "acnomdp_envs.EpisodeGroundTruth"],
+        "acnomdp_envs.vector": ["acnomdp_envs.vector.ACNOMDPVectorWrapper"],
+        "leaderboard": ["leaderboard.tracks.Track", "leaderboard.protocol.build_agent"],
+        "baselines": ["baselines.dmsoa.DMSOA", "baselines.osmboa.OSMBOA"],
+    }
+    for page, ids in expected.items():
+        text = (site / "api" / f"{page}.html").read_text()
+        for object_id in ids:
+            assert f'id="{object_id}"' in text, (page, object_id)
+    assert (site / "api" / "acnomdp_envs.multiagent.html").is_file()
+
+
+def test_semantics_figure_is_drawn_from_a_rollout(site: Path) -> None:
+    """The timeline figure is inline SVG with the rewards the env paid (c = 1.1, r = 1)."""
+    text = (site / "semantics.html").read_text()
+    svg = re.search(r'<svg[^>]*aria-label="Timelines.*?</svg>', text, flags=re.S)
+    assert svg is not None
+    assert svg.group(0).count(">1.1<") >= 3 and "3.2" in svg.group(0)
+
+
+def test_leaderboard_pages(site: Path) -> None:
+    """The leaderboard page, the generated track table and the copied static page."""
+    from leaderboard.tracks import available_tracks
+
+    tracks = (site / "leaderboard" / "tracks.html").read_text()
+    for name in available_tracks():
+        assert name in tracks
+    assert (site / "leaderboard-site" / "index.html").is_file()
+    assert "cartpole-paper" in (site / "leaderboard" / "index.html").read_text()
+
+
+def test_no_reference_outside_the_repository() -> None:
+    """The docs, README and CONTRIBUTING name no file outside the repository."""
+    files = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *DOCS.rglob("*.md"), *DOCS.rglob("*.py")]
+    outside = re.compile(r"shared/|(?<![\w-])paper/|\bREFERENCE\b")
+    for path in files:
+        found = outside.findall(path.read_text())
+        assert not found, f"{path.relative_to(ROOT)} mentions {found}"
+
+
+RUN_PAGES = ("index", "getting-started", "semantics", "tutorials/plug-in-agent")
+
+
+@pytest.mark.parametrize("page", RUN_PAGES)
+def test_page_examples_run(page: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """The ```python blocks of the user guide run as written (in order, one namespace)."""
+    blocks = re.findall(r"```python\n(.*?)```", (DOCS / f"{page}.md").read_text(), flags=re.S)
+    assert blocks
+    namespace: dict[str, Any] = {}
+    for i, block in enumerate(blocks):
+        exec(compile(block, f"docs/{page}.md block {i}", "exec"), namespace)
+
+
+# --- headless chromium over the DevTools pipe ------------------------------------------
+
+
+class DevTools:
+    """A minimal Chrome DevTools Protocol client over ``--remote-debugging-pipe``."""
+
+    def __init__(self, chromium: str, profile: Path) -> None:
+        to_child_r, self._write = os.pipe()
+        self._read, from_child_w = os.pipe()
+
+        def wire_fds() -> None:  # chromium reads commands on fd 3 and writes on fd 4
+            os.dup2(to_child_r, 3)
+            os.dup2(from_child_w, 4)
+
+        self.proc = subprocess.Popen(
+            [
+                chromium,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--remote-debugging-pipe",
+                f"--user-data-dir={profile}",
+                "about:blank",
+            ],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            pass_fds=(3, 4),
+            preexec_fn=wire_fds,
+        )
+        os.close(to_child_r)
+        os.close(from_child_w)
+        self._buffer = b""
+        self._next_id = 0
+        self.events: list[dict[str, Any]] = []
+
+    def _message(self, timeout: float) -> dict[str, Any] | None:
+        deadline = time.monotonic() + timeout
+        while b"\0" not in self._buffer:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self._read], [], [], left)[0]:
+                return None
+            chunk = os.read(self._read, 1 << 16)
+            if not chunk:
+                raise RuntimeError("chromium closed the DevTools pipe")
+            self._buffer += chunk
+        raw, self._buffer = self._buffer.split(b"\0", 1)
+        message: dict[str, Any] = json.loads(raw)
+        return message
+
+    def call(self, method: str, session: str | None = None, **params: Any) -> dict[str, Any]:
+        self._next_id += 1
+        command: dict[str, Any] = {"id": self._next_id, "method": method, "params": params}
+        if session is not None:
+            command["sessionId"] = session
+        os.write(self._write, json.dumps(command).encode() + b"\0")
+        while True:
+            message = self._message(timeout=60)
+            if message is None:
+                raise TimeoutError(method)
+            if message.get("id") == self._next_id:
+                if "error" in message:
+                    raise RuntimeError(f"{method}: {message['error']}")
+                result: dict[str, Any] = message["result"]
+                return result
+            self.events.append(message)
+
+    def wait_for(self, method: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while not any(e.get("method") == method for e in self.events):
+            message = self._message(timeout=max(0.0, deadline - time.monotonic()))
+            if message is None:
+                raise TimeoutError(method)
+            self.events.append(message)
+
+    def drain(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            message = self._message(timeout=left)
+            if message is not None:
+                self.events.append(message)
+
+    def close(self) -> None:
+        with contextlib.suppress(RuntimeError, TimeoutError, OSError):
+            self.call("Browser.close")
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        os.close(self._write)
+        os.close(self._read)
+
+
+def page_errors(events: list[dict[str, Any]]) -> list[str]:
+    """Uncaught exceptions, ``console.error``/``assert`` calls and error log entries."""
+    errors = []
+    for event in events:
+        method, params = event.get("method"), event.get("params", {})
+        if method == "Runtime.exceptionThrown":
+            details = params["exceptionDetails"]
+            errors.append(details.get("exception", {}).get("description", details["text"]))
+        elif method == "Runtime.consoleAPICalled" and params["type"] in ("error", "assert"):
+            errors.append(
+                " ".join(str(a.get("value", a.get("description"))) for a in params["args"])
+            )
+        elif method == "Log.entryAdded" and params["entry"]["level"] == "error":
+            errors.append(f"{params['entry']['text']} {params['entry'].get('url', '')}")
+    return errors
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, format: str, *args: Any) -> None:
+        pass
+
+
+@pytest.fixture(scope="module")
+def served(site: Path) -> Iterator[str]:
+    """The site over HTTP on the loopback (search fetches pages, which file:// forbids)."""
+    handler = functools.partial(_QuietHandler, directory=str(site))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}"
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DevTools]:
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
+    tools = DevTools(chromium, tmp_path_factory.mktemp("chromium-profile"))
+    try:
+        yield tools
+    finally:
+        tools.close()
+
+
+PAGES = {
+    "index.html": "acnomdp-envs",
+    "getting-started.html": "The two commands",
+    "semantics.html": "What is paid",
+    "environments/index.html": "ACNOMDP-LunarLander-v0",
+    "environments/Pong.html": "ALE/Pong-v5",
+    "api/acnomdp_envs.html": "MeasureWrapper",
+    "api/leaderboard.html": "build_agent",
+    "leaderboard/index.html": "cartpole-paper",
+}
+
+
+def test_pages_render_in_headless_chromium(served: str, browser: DevTools) -> None:
+    """Each page loads with no console error, uncaught exception or failed resource."""
+    target = browser.call("Target.createTarget", url="about:blank")["targetId"]
+    session = browser.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+    for domain in ("Page", "Runtime", "Log"):
+        browser.call(f"{domain}.enable", session)
+    for page, expected in PAGES.items():
+        browser.events.clear()
+        browser.call("Page.navigate", session, url=f"{served}/{page}")
+        browser.wait_for("Page.loadEventFired", timeout=60)
+        browser.drain(0.3)
+        assert page_errors(browser.events) == [], page
+        text = browser.call(
+            "Runtime.evaluate", session, expression="document.body.innerText", returnByValue=True
+        )["result"]["value"]
+        assert expected in text, page
+        if page == "semantics.html":  # the inline figure is laid out
+            svg = browser.call(
+                "Runtime.evaluate",
+                session,
+                expression="document.querySelector('.acnomdp-timeline svg').getBBox().width",
+                returnByValue=True,
+            )["result"]["value"]
+            assert svg > 500
+
+
+def test_search_finds_an_api_object(served: str, browser: DevTools) -> None:
+    """The search page loads its index and finds MeasureWrapper, with no console error."""
+    target = browser.call("Target.createTarget", url="about:blank")["targetId"]
+    session = browser.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+    for domain in ("Page", "Runtime", "Log"):
+        browser.call(f"{domain}.enable", session)
+    browser.events.clear()
+    browser.call("Page.navigate", session, url=f"{served}/search.html?q=MeasureWrapper")
+    browser.wait_for("Page.loadEventFired", timeout=60)
+    found = 0
+    deadline = time.monotonic() + 20
+    while not found and time.monotonic() < deadline:
+        browser.drain(0.2)
+        found = browser.call(
+            "Runtime.evaluate",
+            session,
+            expression="document.querySelectorAll('#search-results li').length",
+            returnByValue=True,
+        )["result"]["value"]
+    assert found > 0
+    assert page_errors(browser.events) == []
