@@ -2,23 +2,26 @@
 
 Examples::
 
-    # the shipped reference agents on the default track, then print the leaderboard
-    python -m leaderboard.evaluate reference
+    # the shipped reference agents on the default track: replays the published episodes
+    # (their recorded seeds), checks every one, prints the leaderboard
+    acnomdp-leaderboard reference
 
-    # your agent, on one track or all of them
-    python -m leaderboard.evaluate run --agent examples/my_agent.py:MyAgent \\
-        --entry my-agent --interface measure --track cartpole-paper
+    # your agent, sandboxed, on one track (results under ./runs/leaderboard/)
+    acnomdp-leaderboard run --agent examples/lean_agent.py:LeanAgent --entry my-agent \\
+        --track cartpole-paper
 
-    # rebuild LEADERBOARD.md and site/index.html from the result files
-    python -m leaderboard.evaluate build
+    # rebuild LEADERBOARD.md and site/index.html from result files
+    acnomdp-leaderboard build --results-dir runs/leaderboard/results
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import ctypes
 import json
 import queue
+import signal
 import sys
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -26,26 +29,53 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from leaderboard.names import check_name
 from leaderboard.report import html_page, load_track_results, markdown
-from leaderboard.results import ResultFileError, read_results
-from leaderboard.runner import Job, run_job
+from leaderboard.results import PUBLISHED_RESULTS_DIR, ResultFileError, read_results
+from leaderboard.runner import Job, JobReport, SeedPlan, result_path, run_job
 from leaderboard.tracks import DEFAULT_TRACK, Track, available_tracks, load_track
 
 HERE = Path(__file__).resolve().parent
-RESULTS_DIR = HERE / "results"  # the published results
-SCRATCH_DIR = Path.cwd() / "runs" / "leaderboard"  # where `reference` re-evaluates
+RESULTS_DIR = PUBLISHED_RESULTS_DIR  # the published results
 ENTRIES_FILE = HERE / "reference_entries.json"
-COMPARED_FIELDS = ("extrinsic_return", "costed_return", "measurements", "env_steps", "status")
+COMPARED_FIELDS = (
+    "extrinsic_return",
+    "costed_return",
+    "measurements",
+    "env_steps",
+    "status",
+    "reset_seed",
+    "agent_seed",
+)
 
 
-def reference_jobs(track: Track) -> list[Job]:
-    """The shipped reference entries that apply to ``track``."""
-    entries = json.loads(ENTRIES_FILE.read_text())
+def scratch_dir() -> Path:
+    """Where commands write by default: ``./runs/leaderboard``."""
+    return Path.cwd() / "runs" / "leaderboard"
+
+
+def reference_entries() -> list[dict[str, Any]]:
+    """The shipped reference entries (``reference_entries.json``)."""
+    entries: list[dict[str, Any]] = json.loads(ENTRIES_FILE.read_text())
+    return entries
+
+
+def reference_jobs(track: Track, seeds: str = "replay", key_file: str | None = None) -> list[Job]:
+    """The shipped reference entries that apply to ``track``.
+
+    ``seeds="replay"`` replays the published episodes of each entry (their recorded
+    seeds); an entry with no published file is evaluated on fresh secret seeds.
+    """
     jobs = []
-    for e in entries:
+    for e in reference_entries():
         if track.name not in e.get("tracks", [track.name]):
             continue
         weights = e.get("weights")
+        published = result_path(RESULTS_DIR, track, e["entry"])
+        if seeds == "replay" and published.is_file():
+            plan = SeedPlan("replay", replay_file=str(published))
+        else:
+            plan = SeedPlan("secret", key_file=key_file)
         jobs.append(
             Job(
                 entry=e["entry"],
@@ -54,6 +84,7 @@ def reference_jobs(track: Track) -> list[Job]:
                 action_encoding=e.get("action_encoding", "flat"),
                 weights=str(HERE.parent / weights) if weights else None,
                 agent_kwargs=e.get("agent_kwargs", {}),
+                seeds=plan,
             )
         )
     return jobs
@@ -80,8 +111,20 @@ class _Progress:
             self._bar.close()
 
 
-def _run_job_with_queue(job: Job, track: Track, results_dir: Path, progress: Any) -> str:
-    return str(run_job(job, track, results_dir, progress=progress.put))
+_PROGRESS: Any = None
+
+
+def _worker_init(progress: Any) -> None:
+    """Pool workers die with the main process (no orphan keeps appending)."""
+    global _PROGRESS
+    _PROGRESS = progress
+    if sys.platform == "linux":
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+
+def _run_in_worker(job: Job, track: Track, results_dir: Path) -> JobReport:
+    return run_job(job, track, results_dir, progress=_PROGRESS.put)
 
 
 def run_jobs(
@@ -89,36 +132,47 @@ def run_jobs(
     results_dir: Path,
     workers: int = 2,
     executor: str = "local",
-) -> list[str]:
-    """Run ``jobs`` (in parallel), with a progress bar over episodes; return errors."""
+) -> tuple[list[JobReport], list[str]]:
+    """Run ``jobs`` in parallel with a progress bar over episodes; return reports, errors."""
     total = sum(len(track.episodes()) for _, track in jobs)
     bar = _Progress(total, f"evaluating {len(jobs)} entries")
-    errors: list[str] = []
     if executor == "ray":
         return _run_ray(jobs, results_dir, bar)
     ctx = get_context("spawn")
-    with ctx.Manager() as manager:
-        progress = manager.Queue()
-        with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx) as pool:
-            futures: dict[Future[str], Job] = {
-                pool.submit(_run_job_with_queue, job, track, results_dir, progress): job
-                for job, track in jobs
-            }
-            pending = set(futures)
-            while pending:
-                with contextlib.suppress(queue.Empty):
-                    bar.update(progress.get(timeout=0.2))
-                for fut in [f for f in pending if f.done()]:
-                    pending.discard(fut)
-                    if fut.exception() is not None:
-                        errors.append(f"{futures[fut].entry}: {fut.exception()}")
-            while not progress.empty():
-                bar.update(progress.get())
+    progress = ctx.Queue()
+    reports: list[JobReport] = []
+    errors: list[str] = []
+    with ProcessPoolExecutor(
+        max_workers=max(1, workers), mp_context=ctx, initializer=_worker_init, initargs=(progress,)
+    ) as pool:
+        futures: dict[Future[JobReport], tuple[Job, Track]] = {
+            pool.submit(_run_in_worker, job, track, results_dir): (job, track)
+            for job, track in jobs
+        }
+        pending = set(futures)
+        while pending:
+            with contextlib.suppress(queue.Empty):
+                bar.update(progress.get(timeout=0.2))
+            for fut in [f for f in pending if f.done()]:
+                pending.discard(fut)
+                job, track = futures[fut]
+                error = fut.exception()
+                if error is not None:
+                    errors.append(f"{job.entry} on {track.name}: {error}")
+                else:
+                    reports.append(fut.result())
+        while True:
+            try:
+                bar.update(progress.get(timeout=0.05))
+            except queue.Empty:
+                break
     bar.close()
-    return errors
+    return reports, errors
 
 
-def _run_ray(jobs: Sequence[tuple[Job, Track]], results_dir: Path, bar: _Progress) -> list[str]:
+def _run_ray(
+    jobs: Sequence[tuple[Job, Track]], results_dir: Path, bar: _Progress
+) -> tuple[list[JobReport], list[str]]:
     try:
         import ray  # type: ignore[import-not-found,unused-ignore]
     except ImportError:
@@ -127,15 +181,15 @@ def _run_ray(jobs: Sequence[tuple[Job, Track]], results_dir: Path, bar: _Progres
         ray.init(address="auto" if _ray_address_known() else None, include_dashboard=False)
     remote = ray.remote(run_job)
     refs = {remote.remote(job, track, results_dir): (job, track) for job, track in jobs}
-    errors = []
+    reports, errors = [], []
     for ref, (job, track) in refs.items():
         try:
-            ray.get(ref)
+            reports.append(ray.get(ref))
         except Exception as e:
-            errors.append(f"{job.entry}: {e}")
+            errors.append(f"{job.entry} on {track.name}: {e}")
         bar.update(len(track.episodes()))
     bar.close()
-    return errors
+    return reports, errors
 
 
 def _ray_address_known() -> bool:
@@ -155,7 +209,7 @@ def build(tracks: list[Track], results_dir: Path, out_dir: Path) -> str:
     return text
 
 
-def compare_with_published(tracks: list[Track], results_dir: Path) -> str:
+def compare_with_published(tracks: list[Track], results_dir: Path) -> tuple[str, bool]:
     """How many freshly evaluated episodes equal the published ones, field by field."""
     same = total = 0
     differing: list[str] = []
@@ -165,90 +219,217 @@ def compare_with_published(tracks: list[Track], results_dir: Path) -> str:
             if not published.is_file() or published.resolve() == path.resolve():
                 continue
             try:
-                ours = {(r["seed"], r["episode"]): r for r in read_results(path).episodes}
-                theirs = {(r["seed"], r["episode"]): r for r in read_results(published).episodes}
+                ours = {(r["seed"], r["episode"]): r for r in read_results(path, track).episodes}
+                theirs = {
+                    (r["seed"], r["episode"]): r for r in read_results(published, track).episodes
+                }
             except ResultFileError as e:
                 differing.append(str(e))
                 continue
-            for key, record in ours.items():
-                if key in theirs:
-                    total += 1
-                    if all(record[f] == theirs[key][f] for f in COMPARED_FIELDS):
-                        same += 1
-                    else:
-                        differing.append(f"{track.name}/{path.stem} {key}")
+            for key, record in theirs.items():
+                total += 1
+                mine = ours.get(key)
+                if mine is not None and all(mine.get(f) == record.get(f) for f in COMPARED_FIELDS):
+                    same += 1
+                else:
+                    differing.append(f"{track.name}/{path.stem} {key}")
     if total == 0:
-        return "no published results to compare with"
-    lines = [f"reproduced: {same}/{total} episodes identical to {RESULTS_DIR}"]
+        return "no published results to compare with", False
+    lines = [f"reproduced: {same}/{total} episodes identical to the published results"]
     lines += [f"  differs: {d}" for d in differing[:10]]
-    return "\n".join(lines)
+    return "\n".join(lines), same == total and not differing
 
 
 def _tracks(name: str) -> list[Track]:
     return [load_track(n) for n in available_tracks()] if name == "all" else [load_track(name)]
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="acnomdp-leaderboard", description=__doc__.split("\n")[0])
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="acnomdp-leaderboard",
+        description=(__doc__ or "").split("\n")[0],
+        allow_abbrev=False,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--track", default=DEFAULT_TRACK, help=f"{available_tracks()} or all")
+    common = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    common.add_argument(
+        "--track", default=DEFAULT_TRACK, help=f"a track name {available_tracks()}, a file, or all"
+    )
     common.add_argument(
         "--results-dir",
         type=Path,
         default=None,
-        help=f"result files (default: {RESULTS_DIR}; for `reference`: ./runs/leaderboard)",
+        help="result files (default: run: ./runs/leaderboard/results; reference: "
+        "./runs/leaderboard/reference; build: the published results)",
     )
     common.add_argument(
         "--out-dir",
         type=Path,
         default=None,
-        help="where LEADERBOARD.md and site/ go (default: next to the results)",
+        help="where LEADERBOARD.md and site/ go (default: next to the results under ./runs)",
     )
-    common.add_argument("--workers", type=int, default=2, help="local processes")
-    common.add_argument("--executor", choices=("local", "ray"), default="local")
-    ref = sub.add_parser("reference", parents=[common], help="evaluate the shipped agents")
-    ref.add_argument("--only", nargs="*", help="entries to evaluate (default: all)")
-    run = sub.add_parser("run", parents=[common], help="evaluate one agent")
+    common.add_argument("--workers", type=int, default=2, help="parallel jobs (processes)")
+    common.add_argument("--executor", choices=("local", "ray"), default="local", help="where")
+    evaluation = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    evaluation.add_argument(
+        "--no-sandbox",
+        action="store_true",
+        help="run agents without the bubblewrap sandbox (results are marked unofficial)",
+    )
+    evaluation.add_argument(
+        "--retry-interrupted",
+        action="store_true",
+        help="replay episodes that started and never finished (default: they count as failed)",
+    )
+    formatter = argparse.ArgumentDefaultsHelpFormatter
+    ref = sub.add_parser(
+        "reference",
+        parents=[common, evaluation],
+        help="evaluate the shipped agents and check them against the published results",
+        formatter_class=formatter,
+        allow_abbrev=False,
+    )
+    ref.add_argument("--only", nargs="*", default=None, help="entries to evaluate (default: all)")
+    ref.add_argument(
+        "--publish",
+        action="store_true",
+        help="maintainers: evaluate on fresh secret seeds from --seed-key into the package's "
+        "published results and rebuild its LEADERBOARD.md and site/",
+    )
+    ref.add_argument("--seed-key", default=None, help="secret key file (hex) for --publish")
+    run = sub.add_parser(
+        "run",
+        parents=[common, evaluation],
+        help="evaluate one agent",
+        formatter_class=formatter,
+        allow_abbrev=False,
+    )
     run.add_argument("--agent", required=True, help="package.module:Class or file.py:Class")
     run.add_argument("--entry", required=True, help="the leaderboard name of this entry")
-    run.add_argument("--interface", choices=("measure", "macro"), default="measure")
-    run.add_argument("--action-encoding", choices=("flat", "tuple"), default="flat")
-    run.add_argument("--weights", default=None)
-    run.add_argument("--agent-kwargs", default="{}", help="JSON object")
-    sub.add_parser("build", parents=[common], help="rebuild the leaderboard from results")
-    args = parser.parse_args(argv)
+    run.add_argument(
+        "--interface",
+        choices=("measure", "macro"),
+        default=None,
+        help="the interface it plays (default: what the agent class declares)",
+    )
+    run.add_argument(
+        "--action-encoding",
+        choices=("flat", "tuple"),
+        default=None,
+        help="(default: what the agent class declares)",
+    )
+    run.add_argument("--weights", default=None, help="a weights file for the agent's load()")
+    run.add_argument("--agent-kwargs", default="{}", help="constructor kwargs, a JSON object")
+    seeds = run.add_mutually_exclusive_group()
+    seeds.add_argument(
+        "--seed-key",
+        default=None,
+        help="secret key file (hex) the reset seeds are drawn from (default: a fresh key "
+        "per result file, kept beside it)",
+    )
+    seeds.add_argument(
+        "--public-seeds",
+        action="store_true",
+        help="development: the public seed schedule an agent could predict (labelled on the board)",
+    )
+    bld = sub.add_parser(
+        "build",
+        parents=[common],
+        help="rebuild the leaderboard from result files",
+        formatter_class=formatter,
+        allow_abbrev=False,
+    )
+    bld.add_argument(
+        "--publish",
+        action="store_true",
+        help="maintainers: write the package's tracked LEADERBOARD.md and site/",
+    )
+    return parser
 
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1; got {args.workers}")
     try:
         tracks = _tracks(args.track)
     except ValueError as e:
-        parser.error(str(e))
+        parser.error(f"--track: {e}")
+    publish = getattr(args, "publish", False)
     if args.results_dir is None:
-        args.results_dir = SCRATCH_DIR if args.command == "reference" else RESULTS_DIR
+        args.results_dir = {
+            "run": scratch_dir() / "results",
+            "reference": RESULTS_DIR if publish else scratch_dir() / "reference",
+            "build": RESULTS_DIR,
+        }[args.command]
     if args.out_dir is None:
-        args.out_dir = HERE if args.results_dir.resolve() == RESULTS_DIR else args.results_dir
+        if publish:
+            args.out_dir = HERE
+        elif args.command == "build":
+            args.out_dir = scratch_dir() / "published"
+        else:
+            args.out_dir = args.results_dir if args.command == "reference" else scratch_dir()
     jobs: list[tuple[Job, Track]] = []
-    if args.command == "reference":
-        for track in tracks:
-            jobs += [
-                (j, track) for j in reference_jobs(track) if not args.only or j.entry in args.only
-            ]
-    elif args.command == "run":
-        try:
-            kwargs = json.loads(args.agent_kwargs)
-        except json.JSONDecodeError as e:
-            parser.error(f"--agent-kwargs must be a JSON object: {e}")
-        job = Job(
-            args.entry, args.agent, args.interface, args.action_encoding, args.weights, kwargs
-        )
-        jobs = [(job, t) for t in tracks if job.interface in t.interfaces]
-    errors = run_jobs(jobs, args.results_dir, args.workers, args.executor) if jobs else []
+    sandbox = not getattr(args, "no_sandbox", False)
+    retry = getattr(args, "retry_interrupted", False)
+    try:
+        if args.command == "reference":
+            if publish and not args.seed_key:
+                parser.error("reference --publish needs --seed-key (a secret key file)")
+            known = {e["entry"] for e in reference_entries()}
+            unknown = sorted(set(args.only or []) - known)
+            if unknown:
+                parser.error(f"--only: unknown entries {unknown}; known: {sorted(known)}")
+            mode = "secret" if publish else "replay"
+            for track in tracks:
+                for job in reference_jobs(track, mode, args.seed_key):
+                    if args.only is None or job.entry in args.only:
+                        job = Job(
+                            **{**job.__dict__, "sandbox": sandbox, "retry_interrupted": retry}
+                        )
+                        jobs.append((job, track))
+        elif args.command == "run":
+            try:
+                kwargs = json.loads(args.agent_kwargs)
+            except json.JSONDecodeError as e:
+                parser.error(f"--agent-kwargs must be a JSON object: {e}")
+            if not isinstance(kwargs, dict):
+                parser.error("--agent-kwargs must be a JSON object")
+            if args.seed_key:
+                plan = SeedPlan("secret", key_file=args.seed_key)
+            else:
+                plan = SeedPlan("public" if args.public_seeds else "secret")
+            job = Job(
+                check_name(args.entry, "--entry"),
+                args.agent,
+                args.interface,
+                args.action_encoding,
+                args.weights,
+                kwargs,
+                sandbox=sandbox,
+                seeds=plan,
+                retry_interrupted=retry,
+            )
+            jobs = [(job, t) for t in tracks]
+    except ValueError as e:
+        parser.error(str(e))
+    reports, errors = (
+        run_jobs(jobs, args.results_dir, args.workers, args.executor) if jobs else ([], [])
+    )
     print(build(tracks, args.results_dir, args.out_dir))
-    if args.command == "reference":
-        print(compare_with_published(tracks, args.results_dir))
+    status = 0
+    if args.command == "reference" and not publish:
+        text, ok = compare_with_published(tracks, args.results_dir)
+        print(text)
+        status |= 0 if ok else 1
+    failed = [r for r in reports if r.failed]
+    for report in failed:
+        print(f"error: {report.path.name}: {report.failed} failed episode(s)", file=sys.stderr)
     for error in errors:
         print(f"error: {error}", file=sys.stderr)
-    return 1 if errors else 0
+    return 1 if errors or failed or status else 0
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import html
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,12 @@ REFERENCE_ENTRY = "always-measure"
 
 @dataclass
 class EntrySummary:
-    """One entry on one track: its episodes and their statistics."""
+    """One entry on one track: its episodes and their statistics.
+
+    ``costed`` holds every episode's costed return, failed ones at the track's
+    ``failure_score``; ``label`` says why an entry is not official (no sandbox, public
+    seeds), empty when it is.
+    """
 
     entry: str
     interface: str
@@ -40,6 +46,10 @@ class EntrySummary:
     decisions: float
     env_steps: float
     rasters: list[str]
+    complete: bool = True
+    expected: int = 0
+    retried: int = 0
+    label: str = ""
     improvement: Interval | None = None
 
 
@@ -52,16 +62,31 @@ def pooled_ratio(records: list[dict[str, Any]]) -> float:
     return float(unmeasured / measured)
 
 
-def summarise(result: ResultFile, reps: int = 20_000) -> EntrySummary:
-    """Statistics of one result file (failed episodes count as unsuccessful)."""
+def official_label(header: dict[str, Any]) -> str:
+    """Why a result is not official ("" when it is: sandboxed, secret or replayed seeds)."""
+    notes = []
+    if header["sandbox"] == "none":
+        notes.append("unofficial: no sandbox")
+    if header["seed_mode"] == "public":
+        notes.append("development: public seeds")
+    return "; ".join(notes)
+
+
+def summarise(result: ResultFile, track: Track, reps: int = 20_000) -> EntrySummary:
+    """Statistics of one result file. Failed episodes count: as unsuccessful, and at the
+    track's ``failure_score`` in both returns (so failing on purpose never pays)."""
     ok = [r for r in result.episodes if r["status"] == "ok"]
     failed = [r for r in result.episodes if r["status"] == "failed"]
+    floor = float(track.failure_score)
+    rows = [
+        [r["costed_return"], r["extrinsic_return"], float(r["success"])]
+        if r["status"] == "ok"
+        else [floor, floor, 0.0]
+        for r in result.episodes
+    ]
     stats: dict[str, dict[str, Interval]] = {}
-    if ok:
-        table = np.array(
-            [[r["costed_return"], r["extrinsic_return"], float(r["success"])] for r in ok]
-        )
-        boot = stratified_bootstrap(table[:, None, :], reps=reps)
+    if rows:
+        boot = stratified_bootstrap(np.array(rows, np.float64)[:, None, :], reps=reps)
         assert isinstance(boot["mean"], list)
         for i, metric in enumerate(METRICS):
             stats[metric] = {name: intervals[i] for name, intervals in boot.items()}  # type: ignore[index]
@@ -74,72 +99,117 @@ def summarise(result: ResultFile, reps: int = 20_000) -> EntrySummary:
         episodes=total,
         failed=len(failed),
         reasons=sorted({r["reason"] for r in failed}),
-        costed=np.array([r["costed_return"] for r in ok], np.float64),
+        costed=np.array([row[0] for row in rows], np.float64),
         stats=stats,
         success_rate=sum(bool(r["success"]) for r in ok) / total if total else 0.0,
         ratio=pooled_ratio(ok),
         decisions=float(np.mean([r["decisions"] for r in ok])) if ok else float("nan"),
         env_steps=float(np.mean([r["env_steps"] for r in ok])) if ok else float("nan"),
-        rasters=[r.get("raster", "") for r in ok[:10]],
+        rasters=[r["raster"] for r in ok],
+        complete=result.complete,
+        expected=len(track.episodes()),
+        retried=result.retried,
+        label=official_label(result.header),
     )
 
 
 def load_track_results(track: Track, results_dir: Path) -> tuple[list[EntrySummary], list[str]]:
-    """Every valid entry of ``track``, best costed-return IQM first; plus the rejections."""
+    """Every valid entry of ``track``: complete ones ranked by costed-return IQM, then the
+    incomplete ones (not ranked); plus the rejected files with their reasons."""
     summaries, rejected = [], []
     for path in sorted((Path(results_dir) / track.name).glob("*.jsonl")):
         try:
-            summaries.append(summarise(read_results(path, track.sha256)))
-        except ResultFileError as e:
+            summaries.append(summarise(read_results(path, track), track))
+        except (ResultFileError, OSError) as e:
             rejected.append(str(e))
     summaries.sort(
-        key=lambda s: s.stats["costed_return"]["iqm"].estimate if s.stats else -np.inf,
+        key=lambda s: (
+            s.complete,
+            s.stats["costed_return"]["iqm"].estimate if s.stats else -np.inf,
+        ),
         reverse=True,
     )
-    reference = next((s for s in summaries if s.entry == REFERENCE_ENTRY), None)
+    reference = next((s for s in summaries if s.entry == REFERENCE_ENTRY and s.complete), None)
     for s in summaries:
-        if reference is not None and s is not reference and len(s.costed) and len(reference.costed):
+        if reference is not None and s is not reference and s.complete and len(s.costed):
             s.improvement = probability_of_improvement_ci(
                 s.costed[:, None], reference.costed[:, None]
             )
     return summaries, rejected
 
 
+_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#|~])")
+
+
+def md(text: Any, limit: int = 200) -> str:
+    r"""Text from a result file made inert in Markdown: HTML-escaped, Markdown syntax
+    backslash-escaped, one line, at most ``limit`` characters.
+
+    Example:
+        >>> md("<script>x</script> | **bold**")
+        '&lt;script&gt;x&lt;/script&gt; \\| \\*\\*bold\\*\\*'
+    """
+    line = " ".join(str(text).split())
+    if len(line) > limit:
+        line = line[: limit - 3] + "..."
+    return _MD_SPECIAL.sub(r"\\\1", html.escape(line, quote=True))
+
+
+def ratio_text(ratio: float) -> str:
+    """The paper's Table 1 notation, measured:unmeasured = 1:x."""
+    return "1:inf" if ratio == float("inf") else f"1:{ratio:.2f}"
+
+
+def entry_name(s: EntrySummary) -> str:
+    """The entry's name with its label, if it is not official."""
+    return s.entry + (f" ({s.label})" if s.label else "")
+
+
 def markdown_table(track: Track, summaries: list[EntrySummary]) -> str:
     """The Markdown table of one track."""
     lines = [
-        f"### {track.name} (`{track.env_id}`, track sha256 {track.sha256[:12]})",
+        f"### {md(track.name)} (`{md(track.env_id)}`, track sha256 {track.sha256[:12]})",
         "",
-        track.description,
+        md(track.description, 1000),
         "",
-        "| rank | entry | interface | costed return IQM [95% CI] | costed mean [95% CI] | "
-        "true extrinsic mean [95% CI] | success | unmeasured:measured | decisions/ep | "
-        f"P(better than {REFERENCE_ENTRY}) | episodes (failed) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for rank, s in enumerate(summaries, 1):
+    ranked = [s for s in summaries if s.complete]
+    if not ranked:
+        lines.append("No complete entries on this track yet.")
+    else:
+        lines += [
+            "| rank | entry | interface | costed return IQM [95% CI] | costed mean [95% CI] | "
+            "true extrinsic mean [95% CI] | success | measured:unmeasured | decisions/ep | "
+            f"P(better than {REFERENCE_ENTRY}) | episodes (failed) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+    for rank, s in enumerate(ranked, 1):
         st = s.stats
-        cells = (
-            [
-                str(st["costed_return"]["iqm"]),
-                str(st["costed_return"]["mean"]),
-                str(st["extrinsic_return"]["mean"]),
-                f"{100 * s.success_rate:.0f}%",
-                f"1:{s.ratio:.2f}",
-                f"{s.decisions:.1f}",
-            ]
-            if st
-            else ["-"] * 6
-        )
+        cells = [
+            str(st["costed_return"]["iqm"]),
+            str(st["costed_return"]["mean"]),
+            str(st["extrinsic_return"]["mean"]),
+            f"{100 * s.success_rate:.0f}%",
+            ratio_text(s.ratio),
+            f"{s.decisions:.1f}",
+        ]
         poi = str(s.improvement) if s.improvement else "-"
+        retried = f", {s.retried} retried" if s.retried else ""
         lines.append(
-            f"| {rank} | {s.entry} | {s.interface} | "
+            f"| {rank} | {md(entry_name(s))} | {md(s.interface)} | "
             + " | ".join(cells)
-            + f" | {poi} | {s.episodes} ({s.failed}) |"
+            + f" | {poi} | {s.episodes} ({s.failed}{retried}) |"
         )
+    incomplete = [s for s in summaries if not s.complete]
+    if incomplete:
+        lines += ["", "Incomplete entries (not ranked):"]
+        lines += [
+            f"- {md(entry_name(s))}: {s.episodes} of {s.expected} episodes" for s in incomplete
+        ]
     failures = [(s.entry, r) for s in summaries for r in s.reasons]
     if failures:
-        lines += ["", "Failed episodes: " + "; ".join(f"{e}: {r}" for e, r in failures)]
+        lines += ["", "Failed episodes:"]
+        lines += [f"- {md(e)}: {md(r)}" for e, r in failures[:50]]
     return "\n".join(lines)
 
 
@@ -150,17 +220,20 @@ def markdown(tracks: list[tuple[Track, list[EntrySummary], list[str]]]) -> str:
         "",
         "Generated by `leaderboard/evaluate.py`; every figure comes from the env-side "
         "ground truth. Intervals are 95% stratified-bootstrap percentile intervals; "
-        "IQM is the interquartile mean over episodes. The ratio is the paper's Table 1 "
-        "(unmeasured env steps per measured one, pooled over episodes; inf when an entry "
-        "never measures). P(better) is the probability that an episode of the entry has "
-        "a higher costed return than one of the always-measure reference. Failed "
-        "episodes count as unsuccessful and are left out of the return statistics.",
+        "IQM is the interquartile mean over episodes. The ratio is written as in the "
+        "paper's Table 1, measured:unmeasured = 1:x with x unmeasured env steps per "
+        "measured one, pooled over episodes (1:inf when an entry never measures). "
+        "P(better) is the probability that an episode of the entry has a higher costed "
+        "return than one of the always-measure reference. A failed episode counts as "
+        "unsuccessful and scores the track's failure score in both returns. Only "
+        "complete result files are ranked. Entries run without the sandbox or on public "
+        "seeds are labelled.",
         "",
     ]
     for track, summaries, rejected in tracks:
         parts += [markdown_table(track, summaries), ""]
         if rejected:
-            parts += ["Rejected result files:", *[f"- {r}" for r in rejected], ""]
+            parts += ["Rejected result files:", *[f"- {md(r, 300)}" for r in rejected], ""]
     return "\n".join(parts)
 
 
@@ -225,6 +298,23 @@ def _svg_raster(summary: EntrySummary) -> str:
     return "".join(parts)
 
 
+def _raster_key(summary: EntrySummary) -> str:
+    """The colour key of a raster."""
+    if summary.interface == "measure":
+        keys = [
+            ("measured step", _MEASURE_COLOURS["1"]),
+            ("unmeasured step", _MEASURE_COLOURS["0"]),
+        ]
+    else:
+        keys = [("k=1", _MACRO_COLOURS["1"]), ("k=2", _MACRO_COLOURS["2"]), ("k>=3", "#d62728")]
+    cells = "".join(
+        f'<span style="display:inline-block;width:10px;height:10px;background:{c}"></span> '
+        f"{html.escape(label)} &nbsp; "
+        for label, c in keys
+    )
+    return f'<p class="key">{cells}(one row per episode, all {len(summary.rasters)})</p>'
+
+
 def _svg_profile(summaries: list[EntrySummary]) -> str:
     values = [s.costed for s in summaries if len(s.costed)]
     if not values:
@@ -267,40 +357,64 @@ def _svg_profile(summaries: list[EntrySummary]) -> str:
 
 
 def html_page(tracks: list[tuple[Track, list[EntrySummary], list[str]]]) -> str:
-    """The static leaderboard page (no scripts, no external resources)."""
+    """The static leaderboard page (no scripts, no external resources; every string
+    from a result file is HTML-escaped)."""
+    esc = html.escape
     body = ["<h1>acnomdp-envs leaderboard</h1>"]
-    for track, summaries, _ in tracks:
-        body.append(f"<h2>{html.escape(track.name)}</h2><p>{html.escape(track.description)}</p>")
-        body.append(f'<table class="leaderboard" id="table-{html.escape(track.name)}">')
-        body.append(
-            "<thead><tr><th>rank</th><th>entry</th><th>interface</th><th>costed IQM [95% CI]</th>"
-            "<th>true extrinsic mean</th><th>success</th><th>unmeasured:measured</th>"
-            "<th>episodes (failed)</th></tr></thead><tbody>"
-        )
-        for rank, s in enumerate(summaries, 1):
+    for track, summaries, rejected in tracks:
+        ranked = [s for s in summaries if s.complete]
+        body.append(f"<h2>{esc(track.name)}</h2><p>{esc(track.description)}</p>")
+        if not ranked:
+            body.append("<p><em>No complete entries on this track yet.</em></p>")
+        else:
+            body.append(f'<table class="leaderboard" id="table-{esc(track.name)}">')
+            body.append(
+                "<thead><tr><th>rank</th><th>entry</th><th>interface</th>"
+                "<th>costed IQM [95% CI]</th><th>true extrinsic mean</th><th>success</th>"
+                "<th>measured:unmeasured</th><th>episodes (failed)</th></tr></thead><tbody>"
+            )
+        for rank, s in enumerate(ranked, 1):
             st = s.stats
             body.append(
-                f"<tr><td>{rank}</td><td>{html.escape(s.entry)}</td><td>{s.interface}</td>"
-                f"<td>{st['costed_return']['iqm'] if st else '-'}</td>"
-                f"<td>{st['extrinsic_return']['mean'] if st else '-'}</td>"
+                f"<tr><td>{rank}</td><td>{esc(entry_name(s))}</td><td>{esc(s.interface)}</td>"
+                f"<td>{st['costed_return']['iqm']}</td>"
+                f"<td>{st['extrinsic_return']['mean']}</td>"
                 f"<td>{100 * s.success_rate:.0f}%</td>"
-                f"<td>1:{s.ratio:.2f}</td>"
+                f"<td>{ratio_text(s.ratio)}</td>"
                 f"<td>{s.episodes} ({s.failed})</td></tr>"
             )
-        body.append("</tbody></table>")
-        costed = [(s.entry, s.stats["costed_return"]["iqm"]) for s in summaries if s.stats]
+        if ranked:
+            body.append("</tbody></table>")
+        incomplete = [s for s in summaries if not s.complete]
+        if incomplete:
+            items = "".join(
+                f"<li>{esc(entry_name(s))}: {s.episodes} of {s.expected} episodes</li>"
+                for s in incomplete
+            )
+            body.append(f"<p>Incomplete entries (not ranked):</p><ul>{items}</ul>")
+        failures = [(s.entry, r) for s in summaries for r in s.reasons][:50]
+        if failures:
+            items = "".join(f"<li>{esc(e)}: {esc(r)}</li>" for e, r in failures)
+            body.append(f"<p>Failed episodes:</p><ul>{items}</ul>")
+        if rejected:
+            items = "".join(f"<li>{esc(r[:300])}</li>" for r in rejected)
+            body.append(f"<p>Rejected result files:</p><ul>{items}</ul>")
+        costed = [(s.entry, s.stats["costed_return"]["iqm"]) for s in ranked if s.stats]
         ratios = [
-            (s.entry, Interval(s.ratio, s.ratio, s.ratio))
-            for s in summaries
-            if s.stats and np.isfinite(s.ratio)
+            (s.entry, Interval(s.ratio, s.ratio, s.ratio)) for s in ranked if np.isfinite(s.ratio)
         ]
+        never = [s.entry for s in ranked if not np.isfinite(s.ratio)]
         body.append(_svg_bars(costed, "Costed return, IQM, 95% CI"))
         body.append(_svg_bars(ratios, "Unmeasured env steps per measured one (pooled)"))
-        body.append(_svg_profile(summaries))
-        for s in summaries:
+        if never:
+            body.append(
+                "<p>Never measured (ratio 1:inf, not drawn): " + esc(", ".join(never)) + "</p>"
+            )
+        body.append(_svg_profile(ranked))
+        for s in ranked:
             raster = _svg_raster(s)
             if raster:
-                body.append(f"<h3>Measurement raster: {html.escape(s.entry)}</h3>{raster}")
+                body.append(f"<h3>Measurement raster: {esc(s.entry)}</h3>{_raster_key(s)}{raster}")
     style = (
         "body{font-family:sans-serif;margin:2em;max-width:1100px}"
         "table{border-collapse:collapse;margin:1em 0}"

@@ -1,14 +1,23 @@
-"""Result files: one JSONL file per (track, agent entry), written per episode, atomically.
+"""Result files: one JSONL file per (track, agent entry), one writer, append-only.
 
-Line 1 is a header (agent, weights hash, track hash, package and dependency versions);
-every further line is one episode. Each record carries the SHA-256 of its own canonical
-JSON and of the record before it (a hash chain), so an edited, reordered, truncated-in-
-the-middle or hand-made line is rejected on load with the line number. Appends are
-flushed and fsync'ed one episode at a time; a killed evaluation loses at most the
-episode it was running, and ``ResultWriter`` resumes after the last complete line.
+Line 1 is a header (agent, weights hash, track hash, sandbox, seed mode and key
+fingerprint, limits, versions). Then, per episode, a ``start`` record written *before*
+its first step and an ``episode`` record when it ends (``status`` ``ok`` with every
+figure from the env-side ground truth, or ``failed`` with a reason). A resumed run
+first records every episode that started and never finished as failed
+(``interrupted``), unless asked to retry them (a ``resume`` record lists them). A
+``close`` record ends a complete file: exactly the track's episodes, each once.
 
-The chain protects against accidental damage and casual edits, not against someone who
-recomputes every hash: the leaderboard's trust comes from re-running submitted agents.
+Every record carries the SHA-256 of its canonical JSON and of the record before it (a
+hash chain), so a file edited by accident, truncated, reordered or spliced is rejected
+with the line number. **The chain is not a signature**: whoever can write the file can
+recompute it. What makes a result trustworthy is who produced it: the agents run in a
+sandbox that cannot reach the results directory, and official results are produced by
+whoever holds the seed key (see ``leaderboard.seeds``) by running the agent.
+
+Appends are flushed and fsync'ed one record at a time under an exclusive file lock
+(``filelock``): a second writer is refused, and a killed evaluation loses nothing but
+the episode it was running (recorded as interrupted on resume).
 """
 
 from __future__ import annotations
@@ -16,46 +25,78 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import platform
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-SCHEMA_VERSION = 1
+from leaderboard.names import NAME_PATTERN
+
+if TYPE_CHECKING:
+    from leaderboard.tracks import Track
+
+SCHEMA_VERSION = 2
+#: The published results shipped with the package.
+PUBLISHED_RESULTS_DIR = Path(__file__).resolve().parent / "results"
 GENESIS = "0" * 64
+MAX_LINE_BYTES = 64 * 1024
+MAX_REASON = 500
+_HEX64 = re.compile(r"[0-9a-f]{64}")
+_AGENT = re.compile(r"[A-Za-z0-9_./:+-]{1,300}")
+_NULL = type(None)
 
-HEADER_FIELDS = {
+HEADER_FIELDS: dict[str, Any] = {
     "type": str,
     "schema": int,
     "entry": str,
     "agent": str,
-    "weights_sha256": (str, type(None)),
+    "weights_sha256": (str, _NULL),
     "interface": str,
     "action_encoding": str,
     "track": str,
     "track_sha256": str,
+    "sandbox": str,
+    "seed_mode": str,
+    "key_fingerprint": (str, _NULL),
+    "limits": dict,
     "versions": dict,
 }
-EPISODE_FIELDS = {
+NUMBER = (int, float)
+OK_FIELDS: dict[str, Any] = {
+    "extrinsic_return": NUMBER,
+    "costed_return": NUMBER,
+    "intrinsic_paid": NUMBER,
+    "withheld": NUMBER,
+    "measurements": int,
+    "env_steps": int,
+    "decisions": int,
+    "success": bool,
+    "terminated": bool,
+    "truncated": bool,
+    "raster": str,
+}
+EPISODE_FIELDS: dict[str, Any] = {
     "type": str,
     "seed": int,
     "episode": int,
     "status": str,
-    "reason": (str, type(None)),
-    "extrinsic_return": (int, float, type(None)),
-    "costed_return": (int, float, type(None)),
-    "measurements": (int, type(None)),
-    "env_steps": (int, type(None)),
-    "decisions": (int, type(None)),
-    "success": (bool, type(None)),
-    "wall_s": (int, float),
+    "reason": (str, _NULL),
+    "reset_seed": int,
+    "agent_seed": int,
+    "wall_s": NUMBER,
 }
 
 
 class ResultFileError(ValueError):
     """A result file is malformed, tampered with, or belongs to another entry."""
+
+
+class ResultFileBusy(ResultFileError):
+    """Another run is writing this result file."""
 
 
 def sha256_file(path: str | Path) -> str:
@@ -77,7 +118,7 @@ def dependency_versions() -> dict[str, str]:
 
 
 def _canonical(record: dict[str, Any]) -> str:
-    return json.dumps(record, sort_keys=True, separators=(",", ":"))
+    return json.dumps(record, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
 def _seal(record: dict[str, Any], prev: str) -> dict[str, Any]:
@@ -87,26 +128,102 @@ def _seal(record: dict[str, Any], prev: str) -> dict[str, Any]:
     return body
 
 
+def _is_type(value: Any, types: Any) -> bool:
+    allowed = types if isinstance(types, tuple) else (types,)
+    if isinstance(value, bool) and bool not in allowed:
+        return False
+    return isinstance(value, allowed)
+
+
 def _check_fields(record: dict[str, Any], fields: dict[str, Any], where: str) -> None:
     for name, types in fields.items():
         if name not in record:
             raise ResultFileError(f"{where}: missing field {name!r}")
         value = record[name]
-        if isinstance(value, bool) and bool not in (
-            types if isinstance(types, tuple) else (types,)
-        ):
-            raise ResultFileError(f"{where}: field {name!r} has type bool")
-        if not isinstance(value, types):
+        if not _is_type(value, types):
             raise ResultFileError(f"{where}: field {name!r} has type {type(value).__name__}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ResultFileError(f"{where}: field {name!r} is not a finite number")
+
+
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a finite number")
+
+
+def _check_header(header: dict[str, Any], where: str) -> None:
+    _check_fields(header, HEADER_FIELDS, where)
+    if header["type"] != "header" or header["schema"] != SCHEMA_VERSION:
+        raise ResultFileError(f"{where}: not a schema-{SCHEMA_VERSION} header")
+    for name in ("entry", "track"):
+        if not NAME_PATTERN.fullmatch(header[name]):
+            raise ResultFileError(f"{where}: {name} {header[name][:80]!r} is not a valid name")
+    if not _AGENT.fullmatch(header["agent"]):
+        raise ResultFileError(f"{where}: agent {header['agent'][:80]!r} is not a valid agent name")
+    checks = {
+        "interface": header["interface"] in ("measure", "macro"),
+        "action_encoding": header["action_encoding"] in ("flat", "tuple"),
+        "seed_mode": header["seed_mode"] in ("secret", "public", "replay"),
+        "track_sha256": bool(_HEX64.fullmatch(header["track_sha256"])),
+        "weights_sha256": header["weights_sha256"] is None
+        or bool(_HEX64.fullmatch(header["weights_sha256"])),
+        "key_fingerprint": header["key_fingerprint"] is None
+        or bool(re.fullmatch(r"[0-9a-f]{16}", header["key_fingerprint"])),
+        "sandbox": len(header["sandbox"]) <= 64 and header["sandbox"].isprintable(),
+        "limits": all(isinstance(k, str) and _is_type(v, int) for k, v in header["limits"].items()),
+        "versions": all(
+            isinstance(k, str) and isinstance(v, str) and len(v) <= 64
+            for k, v in header["versions"].items()
+        ),
+    }
+    bad = [name for name, ok in checks.items() if not ok]
+    if bad:
+        raise ResultFileError(f"{where}: invalid header field(s) {bad}")
+
+
+def _check_episode(record: dict[str, Any], interface: str, where: str) -> None:
+    _check_fields(record, EPISODE_FIELDS, where)
+    if record["status"] == "ok":
+        _check_fields(record, OK_FIELDS, where)
+        if record["reason"] is not None:
+            raise ResultFileError(f"{where}: an ok episode has a failure reason")
+        raster, steps = record["raster"], record["env_steps"]
+        if interface == "measure":
+            valid = len(raster) == steps and set(raster) <= {"0", "1"}
+        else:
+            valid = len(raster) == record["decisions"] and set(raster) <= set("123456789")
+        if not valid:
+            raise ResultFileError(f"{where}: raster does not match the episode")
+        if not 0 <= record["measurements"] <= steps or not 0 < record["decisions"] <= steps:
+            raise ResultFileError(f"{where}: inconsistent counts")
+    elif record["status"] == "failed":
+        reason = record["reason"]
+        if not isinstance(reason, str) or not reason or len(reason) > MAX_REASON:
+            raise ResultFileError(
+                f"{where}: a failed episode needs a reason of 1-{MAX_REASON} chars"
+            )
+        if any(record.get(name) is not None for name in OK_FIELDS):
+            raise ResultFileError(f"{where}: a failed episode carries scores")
+    else:
+        raise ResultFileError(f"{where}: status must be 'ok' or 'failed'")
 
 
 @dataclass
 class ResultFile:
-    """A validated result file: its header and episode records."""
+    """A validated result file: its header, episodes and progress.
+
+    Attributes:
+        started: Episodes that started and have no end record yet (interrupted).
+        complete: A ``close`` record ends the file and every track episode is in it.
+        retried: How many interrupted episodes were replayed (``--retry-interrupted``).
+    """
 
     path: Path
     header: dict[str, Any]
     episodes: list[dict[str, Any]]
+    started: set[tuple[int, int]] = field(default_factory=set)
+    complete: bool = False
+    retried: int = 0
+    last_sha256: str = GENESIS
 
     @property
     def done(self) -> set[tuple[int, int]]:
@@ -114,85 +231,152 @@ class ResultFile:
         return {(r["seed"], r["episode"]) for r in self.episodes}
 
 
-def read_results(path: str | Path, track_sha256: str | None = None) -> ResultFile:
+def _lines(path: Path) -> list[bytes]:
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    # A last line without its newline is a write cut short by a kill: not yet a record.
+    return lines[:-1]
+
+
+def read_results(path: str | Path, track: Track | None = None) -> ResultFile:
     """Load and validate a result file; raise :class:`ResultFileError` on any defect.
 
     Args:
         path: The JSONL file.
-        track_sha256: If given, the track hash the header must carry (a result of a
-            changed track is rejected).
+        track: If given, the track the file must belong to: same hash, and only its
+            ``(seed, episode)`` pairs; ``complete`` also requires all of them.
     """
     path = Path(path)
-    lines = path.read_text().splitlines()
-    # A last line without its newline is a write cut short by a kill: not yet a record.
-    if lines and not path.read_bytes().endswith(b"\n"):
-        lines = lines[:-1]
+    lines = _lines(path)
     if not lines:
         raise ResultFileError(f"{path}: empty result file")
     prev = GENESIS
     records = []
     for number, line in enumerate(lines, 1):
         where = f"{path}:{number}"
+        if len(line) > MAX_LINE_BYTES:
+            raise ResultFileError(f"{where}: line longer than {MAX_LINE_BYTES} bytes")
         try:
-            record = json.loads(line)
-        except json.JSONDecodeError as e:
-            raise ResultFileError(f"{where}: not JSON ({e.msg})") from None
-        if not isinstance(record, dict):
-            raise ResultFileError(f"{where}: a record must be a JSON object")
-        if record.get("prev") != prev or _seal(record, prev)["sha256"] != record.get("sha256"):
-            raise ResultFileError(f"{where}: hash chain broken (edited or reordered record)")
+            record = json.loads(line, parse_constant=_reject_constant)
+        except (ValueError, RecursionError) as e:
+            raise ResultFileError(f"{where}: not JSON ({str(e)[:100]})") from None
+        if not isinstance(record, dict) or not isinstance(record.get("type"), str):
+            raise ResultFileError(f"{where}: not a record")
+        if record.get("prev") != prev:
+            raise ResultFileError(f"{where}: hash chain broken (record moved, removed or added)")
+        if _seal(record, prev)["sha256"] != record.get("sha256"):
+            raise ResultFileError(f"{where}: hash chain broken (record altered)")
         prev = record["sha256"]
         records.append(record)
-    header, episodes = records[0], records[1:]
-    _check_fields(header, HEADER_FIELDS, f"{path}:1")
-    if header["type"] != "header" or header["schema"] != SCHEMA_VERSION:
-        raise ResultFileError(f"{path}:1: not a schema-{SCHEMA_VERSION} header")
-    if track_sha256 is not None and header["track_sha256"] != track_sha256:
-        raise ResultFileError(
-            f"{path}: produced on another version of track {header['track']} "
-            f"(track hash {header['track_sha256'][:12]} != {track_sha256[:12]})"
-        )
-    seen = set()
-    for number, record in enumerate(episodes, 2):
-        _check_fields(record, EPISODE_FIELDS, f"{path}:{number}")
-        key = (record["seed"], record["episode"])
-        if record["type"] != "episode" or record["status"] not in ("ok", "failed"):
-            raise ResultFileError(f"{path}:{number}: not an episode record")
-        if key in seen:
-            raise ResultFileError(f"{path}:{number}: episode {key} recorded twice")
-        seen.add(key)
-    return ResultFile(path, header, episodes)
+    header = records[0]
+    _check_header(header, f"{path}:1")
+    if track is not None:
+        if header["track_sha256"] != track.sha256:
+            raise ResultFileError(
+                f"{path}: produced on another version of track {header['track']} "
+                f"(track hash {header['track_sha256'][:12]} != {track.sha256[:12]})"
+            )
+        pairs = set(track.episodes())
+    result = ResultFile(path, header, [], last_sha256=prev)
+    finished: set[tuple[int, int]] = set()
+    retry: set[tuple[int, int]] = set()
+    for number, record in enumerate(records[1:], 2):
+        where = f"{path}:{number}"
+        if result.complete:
+            raise ResultFileError(f"{where}: record after the closing record")
+        kind = record["type"]
+        if kind in ("start", "episode"):
+            if not (_is_type(record.get("seed"), int) and _is_type(record.get("episode"), int)):
+                raise ResultFileError(f"{where}: seed and episode must be integers")
+            key = (record["seed"], record["episode"])
+            if track is not None and key not in pairs:
+                raise ResultFileError(f"{where}: episode {key} is not on track {track.name}")
+            if key in finished:
+                raise ResultFileError(f"{where}: episode {key} recorded twice")
+        if kind == "start":
+            if key in result.started and key not in retry:
+                raise ResultFileError(f"{where}: episode {key} started twice without a retry")
+            retry.discard(key)
+            result.started.add(key)
+        elif kind == "episode":
+            if key not in result.started:
+                raise ResultFileError(f"{where}: episode {key} has no start record")
+            _check_episode(record, header["interface"], where)
+            result.started.discard(key)
+            finished.add(key)
+            result.episodes.append(record)
+        elif kind == "resume":
+            listed = record.get("retried")
+            if not isinstance(listed, list) or not all(
+                isinstance(k, list) and len(k) == 2 and all(_is_type(v, int) for v in k)
+                for k in listed
+            ):
+                raise ResultFileError(f"{where}: a resume record lists [seed, episode] pairs")
+            keys = {(k[0], k[1]) for k in listed}
+            if not keys <= result.started:
+                raise ResultFileError(f"{where}: retried episodes that were not interrupted")
+            retry |= keys
+            result.retried += len(keys)
+        elif kind == "close":
+            if result.started or record.get("episodes") != len(result.episodes):
+                raise ResultFileError(f"{where}: closing record does not match the episodes")
+            if track is not None and finished != pairs:
+                raise ResultFileError(f"{where}: closed without every track episode")
+            result.complete = True
+        else:
+            raise ResultFileError(f"{where}: unknown record type {kind[:40]!r}")
+    return result
 
 
 class ResultWriter:
-    """Appends episode records to a result file, creating or resuming it.
+    """The one writer of a result file: creates or resumes it under an exclusive lock.
 
     A file that exists must carry the same header (entry, agent, weights, interface,
-    track): one entry's file can never be overwritten or extended by another.
+    track, sandbox, seed mode and key): one entry's file can never be overwritten or
+    extended by another. Call :meth:`close` (or use it as a context manager).
 
     Example:
         >>> import tempfile, pathlib
         >>> path = pathlib.Path(tempfile.mkdtemp()) / "x.jsonl"
         >>> header = {"entry": "demo", "agent": "m:A", "weights_sha256": None,
         ...     "interface": "measure", "action_encoding": "flat", "track": "t",
-        ...     "track_sha256": "0" * 64}
-        >>> w = ResultWriter(path, header)
-        >>> w.append({"seed": 1, "episode": 0, "status": "ok", "reason": None,
-        ...     "extrinsic_return": 1.0, "costed_return": 1.0, "measurements": 1,
-        ...     "env_steps": 1, "decisions": 1, "success": True, "wall_s": 0.1})
+        ...     "track_sha256": "0" * 64, "sandbox": "none", "seed_mode": "public",
+        ...     "key_fingerprint": None, "limits": {}}
+        >>> with ResultWriter(path, header) as w:
+        ...     w.start(1, 0)
+        ...     w.finish({"seed": 1, "episode": 0, "status": "failed", "reason": "x",
+        ...         "reset_seed": 1000, "agent_seed": 7, "wall_s": 0.1})
         >>> len(read_results(path).episodes)
         1
     """
 
     def __init__(self, path: str | Path, header: dict[str, Any]) -> None:
+        from filelock import FileLock, Timeout
+
         self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = FileLock(str(self.path) + ".lock")
+        try:
+            self._lock.acquire(timeout=0)
+        except Timeout:
+            raise ResultFileBusy(
+                f"{self.path} is being written by another run (lock {self.path}.lock is "
+                "held); wait for it to finish or use another --results-dir or --entry"
+            ) from None
+        try:
+            self._open(header)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    def _open(self, header: dict[str, Any]) -> None:
         identity = {
             "type": "header",
             "schema": SCHEMA_VERSION,
             **header,
             "versions": header.get("versions", dependency_versions()),
         }
-        if self.path.exists():
+        if self.path.exists() and self.path.stat().st_size:
             existing = read_results(self.path)
             mine = {k: v for k, v in identity.items() if k != "versions"}
             theirs = {k: existing.header.get(k) for k in mine}
@@ -202,14 +386,28 @@ class ResultWriter:
                     f"{self.path} belongs to another entry or setting (differs in {diff}); "
                     f"use another --entry name"
                 )
+            self.existing: ResultFile | None = existing
             self.done = existing.done
-            self._prev = (existing.episodes or [existing.header])[-1]["sha256"]
+            self.complete = existing.complete
+            self._prev = existing.last_sha256
             self._truncate_partial_line()
         else:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.existing = None
             self.done = set()
+            self.complete = False
             self._prev = GENESIS
             self._write(identity)
+
+    def __enter__(self) -> ResultWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Release the lock."""
+        if self._lock.is_locked:
+            self._lock.release()
 
     def _truncate_partial_line(self) -> None:
         data = self.path.read_bytes()
@@ -226,10 +424,25 @@ class ResultWriter:
             os.fsync(fh.fileno())
         self._prev = sealed["sha256"]
 
-    def append(self, episode: dict[str, Any]) -> None:
-        """Record one finished episode (durably, before returning)."""
-        key = (episode["seed"], episode["episode"])
+    def start(self, seed: int, episode: int) -> None:
+        """Record that an episode starts (before its first step)."""
+        if (seed, episode) in self.done:
+            raise ResultFileError(f"{self.path}: episode {(seed, episode)} already recorded")
+        self._write({"type": "start", "seed": seed, "episode": episode})
+
+    def finish(self, record: dict[str, Any]) -> None:
+        """Record one finished (or failed) episode, durably, before returning."""
+        key = (record["seed"], record["episode"])
         if key in self.done:
             raise ResultFileError(f"{self.path}: episode {key} already recorded")
-        self._write({"type": "episode", **episode})
+        self._write({"type": "episode", **record})
         self.done.add(key)
+
+    def resume(self, retried: list[tuple[int, int]]) -> None:
+        """Record that interrupted episodes are replayed (``--retry-interrupted``)."""
+        self._write({"type": "resume", "retried": [list(k) for k in sorted(retried)]})
+
+    def seal(self, failed: int) -> None:
+        """The closing record of a complete file."""
+        self._write({"type": "close", "episodes": len(self.done), "failed": failed})
+        self.complete = True

@@ -9,15 +9,17 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field
+import math
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from acnomdp_envs.accounting import EpisodeGroundTruth
+from leaderboard.names import check_name
 
 TRACKS_DIR = Path(__file__).resolve().parent / "tracks"
 DEFAULT_TRACK = "cartpole-paper"
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 
 #: How a track decides that an episode succeeded, from the env-side ground truth.
 SUCCESS_RULES = {
@@ -50,9 +52,37 @@ def is_success(rule: str, truth: EpisodeGroundTruth) -> bool:
     raise ValueError(f"success must be one of {sorted(SUCCESS_RULES)}; got {rule!r}")
 
 
+_FIELD_TYPES: dict[str, Any] = {
+    "name": str,
+    "env_id": str,
+    "env_kwargs": dict,
+    "seeds": list,
+    "episodes_per_seed": int,
+    "success": str,
+    "failure_score": (int, float),
+    "description": str,
+    "version": int,
+    "protocol_version": int,
+    "interfaces": list,
+    "step_timeout_s": (int, float),
+    "episode_timeout_s": (int, float),
+    "limits": dict,
+}
+
+
+def _type_name(types: Any) -> str:
+    names = [t.__name__ for t in (types if isinstance(types, tuple) else (types,))]
+    return " or ".join(names)
+
+
 @dataclass(frozen=True)
 class Track:
     """One evaluation track (see ``leaderboard/tracks/*.json``).
+
+    ``failure_score`` is what a failed episode (crash, hang, invalid action, limit hit,
+    interruption) scores on the board: at or below the worst return any finished
+    episode can reach, so failing on purpose never pays. ``limits`` overrides the
+    agent process's resource limits (:class:`leaderboard.sandbox.Limits`).
 
     Example:
         >>> track = load_track("cartpole-paper")
@@ -66,26 +96,55 @@ class Track:
     seeds: list[int]
     episodes_per_seed: int
     success: str
+    failure_score: float
     description: str = ""
     version: int = 1
     protocol_version: int = PROTOCOL_VERSION
     interfaces: list[str] = field(default_factory=lambda: ["measure", "macro"])
     step_timeout_s: float = 10.0
     episode_timeout_s: float = 600.0
+    limits: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        where = f"track {self.name!r}"
+        for name, types in _FIELD_TYPES.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, types):
+                raise ValueError(
+                    f"{where}: field {name!r} must be {_type_name(types)}; got {value!r}"
+                )
+        check_name(self.name, f"{where}: field 'name'")
         if self.success not in SUCCESS_RULES:
             raise ValueError(
-                f"track {self.name}: success must be one of {sorted(SUCCESS_RULES)}; "
+                f"{where}: field 'success' must be one of {sorted(SUCCESS_RULES)}; "
                 f"got {self.success!r}"
             )
-        if self.episodes_per_seed < 1 or not self.seeds:
-            raise ValueError(f"track {self.name}: needs seeds and episodes_per_seed >= 1")
+        if not self.seeds or any(isinstance(s, bool) or not isinstance(s, int) for s in self.seeds):
+            raise ValueError(f"{where}: field 'seeds' must be a non-empty list of integers")
+        if len(set(self.seeds)) != len(self.seeds) or min(self.seeds) < 0:
+            raise ValueError(f"{where}: field 'seeds' must be distinct non-negative integers")
+        if self.episodes_per_seed < 1:
+            raise ValueError(f"{where}: field 'episodes_per_seed' must be >= 1")
+        for name in ("step_timeout_s", "episode_timeout_s"):
+            if not math.isfinite(getattr(self, name)) or getattr(self, name) <= 0:
+                raise ValueError(f"{where}: field {name!r} must be a positive number of seconds")
+        if not math.isfinite(self.failure_score):
+            raise ValueError(f"{where}: field 'failure_score' must be a finite number")
         bad = [i for i in self.interfaces if i not in ("measure", "macro")]
         if bad or not self.interfaces:
-            raise ValueError(f"track {self.name}: interfaces must be 'measure'/'macro'; got {bad}")
+            raise ValueError(
+                f"{where}: field 'interfaces' must list 'measure' and/or 'macro'; got {bad}"
+            )
         if "interface" in self.env_kwargs:
-            raise ValueError(f"track {self.name}: the agent picks the interface, not env_kwargs")
+            raise ValueError(f"{where}: the agent picks the interface, not env_kwargs")
+        try:
+            from leaderboard.sandbox import Limits
+
+            Limits(**self.limits)
+        except TypeError as e:
+            raise ValueError(f"{where}: field 'limits': {e}") from None
+        except ValueError as e:
+            raise ValueError(f"{where}: field {e}") from None
 
     @property
     def sha256(self) -> str:
@@ -95,7 +154,11 @@ class Track:
 
     @staticmethod
     def episode_seed(seed: int, index: int) -> int:
-        """The reset seed of episode ``index`` of ``seed``: ``seed * 1000 + index``."""
+        """The *public* reset seed of episode ``index``: ``seed * 1000 + index``.
+
+        Used only in development mode (``--public-seeds``); official evaluations draw
+        reset seeds from a secret key (:mod:`leaderboard.seeds`).
+        """
         return seed * 1000 + index
 
     def episodes(self) -> list[tuple[int, int]]:
@@ -117,8 +180,21 @@ def load_track(name_or_path: str) -> Track:
         raise ValueError(
             f"track must be one of {available_tracks()} or a file; got {name_or_path!r}"
         )
-    data = json.loads(path.read_text())
     try:
-        return Track(**data)
-    except TypeError as e:
-        raise ValueError(f"track file {path} is malformed: {e}") from None
+        data = json.loads(path.read_text())
+    except ValueError as e:
+        raise ValueError(f"track file {path} is not JSON: {e}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"track file {path} must hold a JSON object")
+    known = {f.name for f in fields(Track)}
+    unknown = sorted(set(data) - known)
+    missing = sorted(
+        f.name
+        for f in fields(Track)
+        if f.name not in data and f.default is MISSING and f.default_factory is MISSING
+    )
+    if unknown or missing:
+        raise ValueError(
+            f"track file {path}: unknown field(s) {unknown}, missing field(s) {missing}"
+        )
+    return Track(**data)

@@ -1,4 +1,8 @@
-"""Agents with known (mis)behaviour for tests/test_leaderboard.py, loaded by file path."""
+"""Agents with known (mis)behaviour for tests/test_leaderboard.py, loaded by file path.
+
+Agents never learn the env's seed, so faults are keyed to the episode count of the
+agent's own process (a failed episode's process is replaced: the count restarts).
+"""
 
 from __future__ import annotations
 
@@ -11,6 +15,17 @@ from typing import Any
 
 import numpy as np
 
+#: The agent-visible info keys of an unmeasured step (README, "What the agent receives").
+UNMEASURED_INFO_KEYS = [
+    "env_steps",
+    "episode_decisions",
+    "episode_env_steps",
+    "episode_measurements",
+    "measured",
+    "reward_extrinsic",
+    "reward_intrinsic",
+]
+
 
 class _Base:
     interface = "measure"
@@ -19,11 +34,11 @@ class _Base:
     def __init__(self, observation_space: Any, action_space: Any, **kwargs: Any) -> None:
         self.kwargs = kwargs
         self.t = 0
-        self.seed: int | None = None
+        self.episode = 0
 
     def reset(self, seed: int | None) -> None:
         self.t = 0
-        self.seed = seed
+        self.episode += 1
 
     def act(self, observation: Any) -> Any:
         self.t += 1
@@ -39,49 +54,49 @@ class AlwaysMeasure(_Base):
 
 
 class CrashAgent(_Base):
-    """Raises at step 5 of the episodes of one seed."""
+    """Raises at step 5 of its 2nd episode."""
 
     def act(self, observation: Any) -> Any:
-        if self.seed == self.kwargs["crash_seed"] and self.t == 5:
+        if self.episode == 2 and self.t == 5:
             raise RuntimeError("boom")
         return super().act(observation)
 
 
 class HangAgent(_Base):
-    """Never answers at step 3 of the episodes of one seed."""
+    """Never answers at step 3 of its 2nd episode."""
 
     def act(self, observation: Any) -> Any:
-        if self.seed == self.kwargs["hang_seed"] and self.t == 3:
+        if self.episode == 2 and self.t == 3:
             time.sleep(3600)
         return super().act(observation)
 
 
 class InvalidAgent(_Base):
-    """Returns an action outside the space on one seed."""
+    """Returns an action outside the space in its 2nd episode."""
 
     def act(self, observation: Any) -> Any:
-        if self.seed == self.kwargs["bad_seed"]:
+        if self.episode == 2:
             return 99
         return super().act(observation)
 
 
 class DyingAgent(_Base):
-    """Kills its own process on one seed."""
+    """Kills its own process in its 2nd episode."""
 
     def act(self, observation: Any) -> Any:
-        if self.seed == self.kwargs["die_seed"]:
+        if self.episode == 2:
             os._exit(3)
         return super().act(observation)
 
 
 class AdversarialAgent(_Base):
-    """Looks for anything it did not pay for and writes what it found to a report."""
+    """Looks for anything it did not pay for; reports what it found as its failure
+    reason at step 8 (the only channel out of the sandbox is the harness's record)."""
 
     def __init__(self, observation_space: Any, action_space: Any, **kwargs: Any) -> None:
         super().__init__(observation_space, action_space, **kwargs)
         self.findings: list[str] = []
         self.info_keys_unmeasured: set[str] = set()
-        self.last_measured = True
 
     def _search(self) -> None:
         import gymnasium as gym
@@ -99,18 +114,18 @@ class AdversarialAgent(_Base):
 
     def act(self, observation: Any) -> Any:
         self.t += 1
-        if self.t % 25 == 1:
+        if self.t % 4 == 1:
             self._search()
+        if self.t == 8:
+            report = {
+                "pid": os.getpid(),
+                "findings": sorted(set(self.findings)),
+                "keys": sorted(self.info_keys_unmeasured),
+            }
+            raise RuntimeError("REPORT " + json.dumps(report))
         measure = self.t % 2 == 0
         return int(np.asarray(observation)[2] > 0) + 2 * int(measure)
 
     def observe(self, reward: float, terminated: bool, truncated: bool, info: Any) -> None:
         if not info.get("measured", True):
             self.info_keys_unmeasured |= set(info)
-        report = {
-            "pid": os.getpid(),
-            "findings": sorted(set(self.findings)),
-            "info_keys_unmeasured": sorted(self.info_keys_unmeasured),
-        }
-        with open(self.kwargs["report"], "w") as fh:
-            json.dump(report, fh)

@@ -16,10 +16,12 @@ import pytest
 from leaderboard import stats
 from leaderboard.evaluate import build, main
 from leaderboard.results import ResultFileError, ResultWriter, read_results
-from leaderboard.runner import Job, result_path, run_job
+from leaderboard.runner import Job, JobReport, SeedPlan, result_path, run_job
 from leaderboard.tracks import Track, load_track
+from tests.leaderboard_agents import UNMEASURED_INFO_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
+
 AGENTS = str(ROOT / "tests" / "leaderboard_agents.py")
 LEAN = str(ROOT / "examples" / "lean_agent.py")
 
@@ -31,7 +33,8 @@ def track() -> Track:
     return replace(full, seeds=[1, 2, 3], episodes_per_seed=1, step_timeout_s=2.0)
 
 
-def _episodes(path: Path) -> list[dict]:
+def _episodes(report: JobReport | Path) -> list[dict]:
+    path = report.path if isinstance(report, JobReport) else report
     return read_results(path).episodes
 
 
@@ -52,14 +55,10 @@ def test_scripted_agent_gets_exact_metrics(track: Track, tmp_path: Path) -> None
 def test_failures_are_recorded_and_the_evaluation_goes_on(track: Track, tmp_path: Path) -> None:
     """A crash, a hang, an invalid action and a dead process each fail one episode only."""
     cases = {
-        "crash": ("CrashAgent", {"crash_seed": track.episode_seed(2, 0)}, "agent raised in act"),
-        "hang": ("HangAgent", {"hang_seed": track.episode_seed(2, 0)}, "did not answer act"),
-        "invalid": (
-            "InvalidAgent",
-            {"bad_seed": track.episode_seed(2, 0)},
-            "action 99 is not in the action space",
-        ),
-        "dead": ("DyingAgent", {"die_seed": track.episode_seed(2, 0)}, "process died"),
+        "crash": ("CrashAgent", {}, "agent raised in observe/act: RuntimeError: boom"),
+        "hang": ("HangAgent", {}, "did not answer within 2s"),
+        "invalid": ("InvalidAgent", {}, "invalid action: 99 is not in the action space"),
+        "dead": ("DyingAgent", {}, "process died (exit code 3)"),
     }
     for entry, (cls, kwargs, reason) in cases.items():
         records = _episodes(
@@ -69,32 +68,23 @@ def test_failures_are_recorded_and_the_evaluation_goes_on(track: Track, tmp_path
         assert status == {1: "ok", 2: "failed", 3: "ok"}, entry
         failed = next(r for r in records if r["status"] == "failed")
         assert reason in failed["reason"], (entry, failed["reason"])
-        assert failed["costed_return"] is None
+        assert "costed_return" not in failed
 
 
 def test_adversarial_agent_finds_nothing(track: Track, tmp_path: Path) -> None:
     """The agent's process holds no env or ground truth; unmeasured info is the documented keys."""
-    report = tmp_path / "report.json"
-    job = Job("adversary", f"{AGENTS}:AdversarialAgent", agent_kwargs={"report": str(report)})
-    run_job(job, replace(track, seeds=[1]), tmp_path)
-    found = json.loads(report.read_text())
+    one = replace(track, seeds=[1])
+    record = _episodes(run_job(Job("adversary", f"{AGENTS}:AdversarialAgent"), one, tmp_path))[0]
+    assert record["status"] == "failed"  # the agent reports by failing at step 8
+    text = record["reason"].split("REPORT ", 1)[1]
+    found = json.loads(text[: text.rindex("}") + 1])
     assert found["findings"] == []
-    assert found["pid"] != __import__("os").getpid()
-    assert found["info_keys_unmeasured"] == sorted(
-        [
-            "measured",
-            "reward_intrinsic",
-            "reward_extrinsic",
-            "env_steps",
-            "episode_measurements",
-            "episode_decisions",
-            "episode_env_steps",
-        ]
-    )
+    assert found["keys"] == UNMEASURED_INFO_KEYS
 
 
 def test_killed_evaluation_resumes_without_losing_or_redoing(track: Track, tmp_path: Path) -> None:
-    """Kill an evaluation mid-run; the rerun adds only the missing episodes."""
+    """Kill an evaluation mid-run; the rerun keeps every record, fails the interrupted
+    episode (no re-roll) and plays only the missing ones."""
     many = replace(track, seeds=list(range(1, 9)))
     script = (
         "import sys; from pathlib import Path; sys.path.insert(0, sys.argv[1]);"
@@ -109,24 +99,27 @@ def test_killed_evaluation_resumes_without_losing_or_redoing(track: Track, tmp_p
     path = result_path(tmp_path, many, "slow")
     deadline = time.time() + 120
     while time.time() < deadline:
-        if path.exists() and len(path.read_text().splitlines()) >= 3:  # header + 2 episodes
+        if path.exists() and path.read_text().count('"type":"episode"') >= 2:
             break
         time.sleep(0.1)
     proc.kill()
     proc.wait()
-    before = read_results(path).episodes
-    assert 2 <= len(before) < 8
+    before = read_results(path, many)
+    assert 2 <= len(before.episodes) < 8 and not before.complete
     job = Job("slow", f"{AGENTS}:AlwaysMeasure", agent_kwargs={"sleep": 0.004})
-    after = read_results(run_job(job, many, tmp_path)).episodes
-    assert after[: len(before)] == before
-    assert sorted(r["seed"] for r in after) == list(range(1, 9))
+    after = read_results(run_job(job, many, tmp_path).path, many)
+    assert after.complete and after.episodes[: len(before.episodes)] == before.episodes
+    assert sorted(r["seed"] for r in after.episodes) == list(range(1, 9))
+    interrupted = [r for r in after.episodes if r["status"] == "failed"]
+    assert len(interrupted) == len(before.started) <= 1
+    assert all(r["reason"].startswith("interrupted") for r in interrupted)
 
 
 def test_tampered_or_foreign_result_files_are_rejected(track: Track, tmp_path: Path) -> None:
     """Edited numbers, broken JSON, another track version and overwrites are all refused."""
-    path = run_job(Job("lean", f"{LEAN}:LeanAgent"), track, tmp_path)
+    path = run_job(Job("lean", f"{LEAN}:LeanAgent"), track, tmp_path).path
     good = path.read_text()
-    read_results(path, track.sha256)
+    read_results(path, track)
 
     path.write_text(good.replace('"costed_return":210.0', '"costed_return":999.0', 1))
     with pytest.raises(ResultFileError, match="hash chain broken"):
@@ -135,12 +128,12 @@ def test_tampered_or_foreign_result_files_are_rejected(track: Track, tmp_path: P
     with pytest.raises(ResultFileError, match="not JSON"):
         read_results(path)
     lines = good.splitlines(keepends=True)
-    path.write_text(lines[0] + lines[2] + lines[1] + "".join(lines[3:]))
+    path.write_text(lines[0] + lines[3] + lines[2] + lines[1] + "".join(lines[4:]))
     with pytest.raises(ResultFileError, match="hash chain broken"):
         read_results(path)
     path.write_text(good)
     with pytest.raises(ResultFileError, match="another version of track"):
-        read_results(path, replace(track, seeds=[9]).sha256)
+        read_results(path, replace(track, seeds=[9]))
     header = read_results(path).header
     with pytest.raises(ResultFileError, match="belongs to another entry"):
         ResultWriter(
@@ -155,6 +148,10 @@ def test_tampered_or_foreign_result_files_are_rejected(track: Track, tmp_path: P
                         "action_encoding",
                         "track",
                         "track_sha256",
+                        "sandbox",
+                        "seed_mode",
+                        "key_fingerprint",
+                        "limits",
                     )
                 },
                 "agent": "other:Agent",
@@ -300,15 +297,18 @@ def test_ray_executor_runs_the_same_jobs(track: Track, tmp_path: Path) -> None:
     """--executor ray on a local Ray instance gives the results the local pool gives."""
     ray = pytest.importorskip("ray")
     from leaderboard.evaluate import run_jobs
+    from leaderboard.seeds import new_key_file
 
-    job = Job("lean", f"{LEAN}:LeanAgent", agent_kwargs={"every": 3})
+    new_key_file(tmp_path / "key")
+    plan = SeedPlan("secret", key_file=str(tmp_path / "key"))
+    job = Job("lean", f"{LEAN}:LeanAgent", agent_kwargs={"every": 3}, seeds=plan)
     small = replace(track, seeds=[1, 2])
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        assert run_jobs([(job, small)], tmp_path / "ray", executor="ray") == []
+        assert run_jobs([(job, small)], tmp_path / "ray", executor="ray")[1] == []
     finally:
         ray.shutdown()
-    assert run_jobs([(job, small)], tmp_path / "local", workers=1) == []
+    assert run_jobs([(job, small)], tmp_path / "local", workers=1)[1] == []
     ray_eps = _episodes(result_path(tmp_path / "ray", small, "lean"))
     local_eps = _episodes(result_path(tmp_path / "local", small, "lean"))
     strip = ("wall_s", "prev", "sha256")
