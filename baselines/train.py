@@ -163,6 +163,27 @@ def _atomic_save(obj: Any, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def _compact_agent_state(state: dict[str, Any]) -> dict[str, Any]:
+    """``state`` with the optimisers' float32 moments as bfloat16 (half the bytes).
+
+    ``torch.optim.Optimizer.load_state_dict`` casts them back to the parameters' dtype.
+    """
+
+    def small(value: Any) -> Any:
+        if isinstance(value, torch.Tensor) and value.dtype == torch.float32 and value.dim():
+            return value.to(torch.bfloat16)
+        return value
+
+    values = {}
+    for name, v in state["values"].items():
+        opt = v["optimizer"]
+        moments = {
+            i: {k: small(t) for k, t in per_param.items()} for i, per_param in opt["state"].items()
+        }
+        values[name] = {**v, "optimizer": {**opt, "state": moments}}
+    return {**state, "values": values}
+
+
 def _atomic_json(obj: Any, path: Path) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(obj, indent=1))
@@ -321,13 +342,15 @@ class Trainer:
         ``replay=False`` writes a compact checkpoint (networks, optimisers, counters,
         RNG states, best weights; no replay): a resume from it refills the replay for
         ``learning_starts`` env steps before learning again, so it is *not* bitwise
-        the uninterrupted run. The replay's arrays are saved as zero-copy tensors.
+        the uninterrupted run (its Adam moments are also stored as bfloat16, read back
+        as float32). The replay's arrays are saved as zero-copy tensors.
         """
+        agent_state = self.agent.state_dict()
         _atomic_save(
             {
                 "run": to_dict(self.run),
                 "dqn": to_dict(self.dqn),
-                "agent": self.agent.state_dict(),
+                "agent": agent_state if replay else _compact_agent_state(agent_state),
                 "replay": self.replay.state_dict() if replay else None,
                 "replay_rng": self.replay.rng.bit_generator.state,
                 "counters": {

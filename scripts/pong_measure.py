@@ -2,11 +2,15 @@
 
     nice -n 19 python scripts/pong_measure.py speed --agent dmsoa --config lean --steps 20000
     nice -n 19 python scripts/pong_measure.py memory --agent osmboa
+    nice -n 19 python scripts/pong_measure.py updates
 
 ``speed`` trains ``ACNOMDP-Pong-v0`` with the given config for ``--steps`` env steps
 (learning from ``--learning-starts``, at a fixed ``--epsilon`` so the greedy forward
 passes of a trained agent are paid) and reports env steps/s and decisions/s *while
 learning*, the mean env steps per decision, the hours per 1M env steps and the peak RSS.
+
+``updates`` times one ``learn`` step (batch 32) and one greedy action of the paper's
+DMSOA, the lean DMSOA and OSMBOA in interleaved rounds (ratios robust to load).
 
 ``memory`` fills a full-size replay of the config (``buffer_size`` transitions of
 preprocessed frames, random pixels, through the trainer's own ``observe``/``add``),
@@ -15,7 +19,7 @@ fresh process with ``load_checkpoint``, reporting the RSS of the filled buffer a
 peak RSS above the pre-save level during save and load (``/proc/self/status``; the
 peak is reset with ``/proc/self/clear_refs``). Linux only.
 
-Both print one JSON object (and append it to ``--out``, default
+Each prints one JSON object (and append it to ``--out``, default
 ``runs/pong/measurements.jsonl``).
 """
 
@@ -206,15 +210,63 @@ def memory(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def updates(args: argparse.Namespace) -> dict[str, Any]:
+    """Milliseconds per ``learn`` (batch 32) and per greedy action, interleaved rounds.
+
+    The paper's DMSOA (two CNNs), the lean DMSOA (one shared torso) and OSMBOA, each on
+    its own full-shape Pong replay of 2,000 random transitions; rounds alternate so that
+    the ratios hold under a changing machine load.
+    """
+    import statistics
+
+    import numpy as np
+
+    from baselines.train import Trainer
+
+    variants = {"dmsoa_paper": ("dmsoa", ""), "dmsoa_lean": ("dmsoa", "lean")}
+    variants["osmboa"] = ("osmboa", "")
+    trainers = {}
+    for key, (agent, config) in variants.items():
+        run, dqn = _configs(agent, config, {"buffer_size": 2_000})
+        run = dataclasses.replace(run, out_dir=tempfile.mkdtemp(prefix="pong_updates_"))
+        trainer = Trainer(run, dqn)
+        _fill(trainer, np.random.default_rng(0))
+        trainers[key] = trainer
+    learn_ms: dict[str, list[float]] = {k: [] for k in trainers}
+    act_ms: dict[str, list[float]] = {k: [] for k in trainers}
+    for _ in range(args.rounds):
+        for key, t in trainers.items():
+            batch = t.replay.sample(t.dqn.batch_size, 0.5)
+            t0 = time.perf_counter()
+            for _ in range(args.updates):
+                t.agent.learn(batch)
+            learn_ms[key].append(1e3 * (time.perf_counter() - t0) / args.updates)
+            x = t.replay.batch_at(np.arange(1)).obs[0]
+            t0 = time.perf_counter()
+            for _ in range(5 * args.updates):
+                t.agent.greedy(x)
+            act_ms[key].append(1e3 * (time.perf_counter() - t0) / (5 * args.updates))
+    out: dict[str, Any] = {"what": "updates", "rounds": args.rounds, "updates": args.updates}
+    for key in trainers:
+        out[f"{key}_learn_ms"] = round(statistics.median(learn_ms[key]), 1)
+        out[f"{key}_act_ms"] = round(statistics.median(act_ms[key]), 2)
+    pairs = zip(learn_ms["dmsoa_paper"], learn_ms["dmsoa_lean"], strict=True)
+    out["learn_ratio_paper_over_lean_dmsoa"] = round(statistics.median(a / b for a, b in pairs), 2)
+    out["load_average"] = os.getloadavg()[0]
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     """CLI."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0], allow_abbrev=False)
-    parser.add_argument("what", choices=["speed", "memory"])
+    parser.add_argument("what", choices=["speed", "memory", "updates"])
     parser.add_argument("--agent", choices=["dmsoa", "osmboa"], default="dmsoa")
     parser.add_argument("--config", default="", help="'' (the paper's) or 'lean'")
     parser.add_argument("--steps", type=int, default=20_000, help="speed: env steps in all")
     parser.add_argument("--learning-starts", type=int, default=2_000, help="speed")
     parser.add_argument("--epsilon", type=float, default=0.05, help="speed: fixed epsilon")
+    parser.add_argument("--rounds", type=int, default=5, help="updates: interleaved rounds")
+    parser.add_argument("--updates", type=int, default=10, help="updates: learn calls a round")
     parser.add_argument("--phase", default="save", choices=["save", "load"], help=argparse.SUPPRESS)
     parser.add_argument("--checkpoint", default="", help=argparse.SUPPRESS)
     parser.add_argument("--out", default=str(ROOT / "runs" / "pong" / "measurements.jsonl"))
@@ -224,7 +276,7 @@ def main(argv: list[str] | None = None) -> None:
     import torch
 
     torch.set_num_threads(1)
-    result = speed(args) if args.what == "speed" else memory(args)
+    result = {"speed": speed, "memory": memory, "updates": updates}[args.what](args)
     print(json.dumps(result))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

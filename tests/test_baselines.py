@@ -603,6 +603,9 @@ def test_compact_checkpoint_resumes_into_a_fresh_folder(tmp_path: Path) -> None:
         (published / name).write_bytes((tmp_path / "a" / name).read_bytes())
     full = (tmp_path / "a" / "checkpoint.pt").stat().st_size
     assert (published / "compact.pt").stat().st_size < full
+    saved = torch.load(published / "compact.pt", weights_only=False)
+    moments = saved["agent"]["values"]["q_c"]["optimizer"]["state"][0]
+    assert moments["exp_avg"].dtype == torch.bfloat16 and saved["replay"] is None
     steps, episodes = first.env_steps, first.episodes
     updates = first.agent.values["q_c"].updates
     later = _tiny("dmsoa", tmp_path / "b", run_kw=kw)
@@ -610,6 +613,8 @@ def test_compact_checkpoint_resumes_into_a_fresh_folder(tmp_path: Path) -> None:
     assert later.env_steps == steps and len(later.replay) == 0
     assert later.learning_resumes_at == steps + later.dqn.learning_starts  # refill first
     assert later.agent.values["q_c"].updates == updates
+    restored = later.agent.values["q_c"].optimizer.state_dict()["state"][0]["exp_avg"]
+    assert restored.dtype == torch.float32  # cast back by the optimiser
     summary = _tiny("dmsoa", tmp_path / "b", run_kw=kw).train(resume=published / "compact.pt")
     assert summary["env_steps"] >= 700 and summary["updates"] > updates
     rows = [json.loads(line) for line in (tmp_path / "b" / "episodes.jsonl").open()]
