@@ -3,8 +3,9 @@
 * One page per registered ``ACNOMDP-*`` id, from the Gymnasium registry spec and
   :data:`acnomdp_envs.TASKS` (no env is made for the 104 ALE games; the few classic
   tasks are made once per interface to show their spaces), an environments index, the
-  API reference pages (one per package, every submodule found at build time) and the
-  leaderboard's track table. Their sources are written under the build's doctree
+  API reference pages (one per package, every submodule found at build time), the
+  leaderboard's track table and a notes page whose toctree holds every other
+  top-level ``docs/*.md``. Their sources are written under the build's doctree
   directory, never into the source tree, and registered with Sphinx's project.
 * ``{acnomdp-timeline}``: an inline SVG of a measure-interface and a macro-interface
   rollout, drawn from a real run of ``ACNOMDP-CartPole-v0`` (rewards from ``info``).
@@ -320,11 +321,32 @@ def tracks_page() -> str:
     return "\n".join(lines) + "\n"
 
 
-def generated_pages() -> dict[str, str]:
+#: The top-level pages the root toctree names; any other ``docs/*.md`` is a note.
+MAIN_PAGES = frozenset({"index", "getting-started", "semantics", "pitfalls", "citing"})
+
+
+def notes_page(found_docs: set[str]) -> str:
+    """A page whose toctree holds every other top-level ``docs/*.md`` (e.g. ``PONG.md``)."""
+    notes = sorted(d for d in found_docs if "/" not in d and d not in MAIN_PAGES)
+    lines = [
+        "# Notes",
+        "",
+        "Further notes kept beside the documentation sources (`docs/*.md`), on specific "
+        "tasks, tracks and runs.",
+        "",
+    ]
+    if notes:
+        lines += ["```{toctree}", ":maxdepth: 1", "", *notes, "```", ""]
+    else:
+        lines += ["There are none in this version.", ""]
+    return "\n".join(lines)
+
+
+def generated_pages(found_docs: set[str]) -> dict[str, str]:
     """Every generated page, by docname."""
     from acnomdp_envs import TASKS
 
-    pages = {"environments/index": environments_index()}
+    pages = {"environments/index": environments_index(), "notes": notes_page(found_docs)}
     pages.update({f"environments/{name}": env_page(name) for name in TASKS})
     pages["api/index"] = api_index()
     pages.update({f"api/{package}": api_page(package) for package in (*PUBLIC_API, *MODULE_API)})
@@ -343,7 +365,7 @@ def _register_generated(
             "a Sphinx whose project can hold generated documents"
         )
     out_dir = Path(app.doctreedir) / "generated-sources"
-    pages = generated_pages()
+    pages = generated_pages(set(project.docnames))
     for docname, text in pages.items():
         path = out_dir / f"{docname}.md"
         path.parent.mkdir(parents=True, exist_ok=True)
