@@ -138,7 +138,7 @@ def load_track_results(track: Track, results_dir: Path) -> tuple[list[EntrySumma
     return summaries, rejected
 
 
-_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#|~])")
+_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()|~])")
 
 
 def md(text: Any, limit: int = 200) -> str:
@@ -152,7 +152,7 @@ def md(text: Any, limit: int = 200) -> str:
     line = " ".join(str(text).split())
     if len(line) > limit:
         line = line[: limit - 3] + "..."
-    return _MD_SPECIAL.sub(r"\\\1", html.escape(line, quote=True))
+    return _MD_SPECIAL.sub(r"\\\1", html.escape(line, quote=False))
 
 
 def ratio_text(ratio: float) -> str:

@@ -22,15 +22,13 @@ from leaderboard.evaluate import build
 from leaderboard.report import load_track_results
 from leaderboard.results import ResultFileBusy, read_results
 from leaderboard.runner import Job, SeedPlan, result_path, run_job
-from leaderboard.sandbox import sandbox_problem
 from leaderboard.tracks import Track, load_track
+from tests.sandbox_marks import needs_sandbox
 
 ROOT = Path(__file__).resolve().parents[1]
 HOSTILE = str(ROOT / "tests" / "hostile_agents.py")
 
-pytestmark = pytest.mark.skipif(
-    sandbox_problem() is not None, reason=f"no sandbox here: {sandbox_problem()}"
-)
+pytestmark = needs_sandbox
 
 
 @pytest.fixture
@@ -405,7 +403,8 @@ def test_forged_and_truncated_files_rank_nowhere(track: Track, tmp_path: Path) -
     board = build([track], tmp_path, tmp_path / "out")
     page = (tmp_path / "out" / "site" / "index.html").read_text()
     assert "<script>" not in board and "<script>" not in page
-    assert "&lt;script&gt;" in page and "\\#\\# fake" in board
+    assert "&lt;script&gt;" in page and "&lt;script&gt;" in board
+    assert not any(line.startswith("#") and "fake" in line for line in board.splitlines())
     assert "truncated: 2 of 3 episodes" in board
     ranked = [
         line for line in board.splitlines() if line.startswith("| 1 ") or line.startswith("| 2 ")

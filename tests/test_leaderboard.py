@@ -19,6 +19,7 @@ from leaderboard.results import ResultFileError, ResultWriter, read_results
 from leaderboard.runner import Job, JobReport, SeedPlan, result_path, run_job
 from leaderboard.tracks import Track, load_track
 from tests.leaderboard_agents import UNMEASURED_INFO_KEYS
+from tests.sandbox_marks import needs_sandbox
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,6 +39,7 @@ def _episodes(report: JobReport | Path) -> list[dict]:
     return read_results(path).episodes
 
 
+@needs_sandbox
 def test_scripted_agent_gets_exact_metrics(track: Track, tmp_path: Path) -> None:
     """Measuring every 2nd step with a controller that survives: every figure is exact."""
     job = Job("lean", f"{LEAN}:LeanAgent", agent_kwargs={"every": 2})
@@ -52,6 +54,7 @@ def test_scripted_agent_gets_exact_metrics(track: Track, tmp_path: Path) -> None
         assert r["raster"] == "01" * 100
 
 
+@needs_sandbox
 def test_failures_are_recorded_and_the_evaluation_goes_on(track: Track, tmp_path: Path) -> None:
     """A crash, a hang, an invalid action and a dead process each fail one episode only."""
     cases = {
@@ -71,6 +74,7 @@ def test_failures_are_recorded_and_the_evaluation_goes_on(track: Track, tmp_path
         assert "costed_return" not in failed
 
 
+@needs_sandbox
 def test_adversarial_agent_finds_nothing(track: Track, tmp_path: Path) -> None:
     """The agent's process holds no env or ground truth; unmeasured info is the documented keys."""
     one = replace(track, seeds=[1])
@@ -82,6 +86,7 @@ def test_adversarial_agent_finds_nothing(track: Track, tmp_path: Path) -> None:
     assert found["keys"] == UNMEASURED_INFO_KEYS
 
 
+@needs_sandbox
 def test_killed_evaluation_resumes_without_losing_or_redoing(track: Track, tmp_path: Path) -> None:
     """Kill an evaluation mid-run; the rerun keeps every record, fails the interrupted
     episode (no re-roll) and plays only the missing ones."""
@@ -115,6 +120,7 @@ def test_killed_evaluation_resumes_without_losing_or_redoing(track: Track, tmp_p
     assert all(r["reason"].startswith("interrupted") for r in interrupted)
 
 
+@needs_sandbox
 def test_tampered_or_foreign_result_files_are_rejected(track: Track, tmp_path: Path) -> None:
     """Edited numbers, broken JSON, another track version and overwrites are all refused."""
     path = run_job(Job("lean", f"{LEAN}:LeanAgent"), track, tmp_path).path
@@ -200,6 +206,7 @@ def test_probability_of_improvement_and_profiles() -> None:
     assert stats.performance_profile(x, np.array([2.0, 4.0])).tolist() == [1.0, 1 / 3]
 
 
+@needs_sandbox
 def test_cli_run_and_build(
     track: Track, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -233,6 +240,7 @@ def test_cli_run_and_build(
         main(["run", "--agent", "x:Y", "--entry", "e", "--track", "no-such-track"])
 
 
+@needs_sandbox
 def test_html_page_in_headless_chromium(track: Track, tmp_path: Path) -> None:
     """The static page loads in a real headless browser and shows the tables."""
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -265,6 +273,7 @@ def test_html_page_in_headless_chromium(track: Track, tmp_path: Path) -> None:
     assert "<td>lean</td>" in dom and "<svg" in dom
 
 
+@needs_sandbox
 def test_callable_adapter_scores_a_plain_function(track: Track, tmp_path: Path) -> None:
     """A stateless function (measure when stale) is scored through CallableAgent."""
     job = Job(
@@ -277,6 +286,7 @@ def test_callable_adapter_scores_a_plain_function(track: Track, tmp_path: Path) 
     assert all(r["costed_return"] == pytest.approx(210.0) for r in records)
 
 
+@needs_sandbox
 def test_sb3_adapter_scores_a_saved_model(track: Track, tmp_path: Path) -> None:
     """A Stable-Baselines3 DQN trained on the flat measure interface plugs in unchanged."""
     sb3 = pytest.importorskip("stable_baselines3")
@@ -293,6 +303,7 @@ def test_sb3_adapter_scores_a_saved_model(track: Track, tmp_path: Path) -> None:
     assert len(header["weights_sha256"]) == 64
 
 
+@needs_sandbox
 def test_ray_executor_runs_the_same_jobs(track: Track, tmp_path: Path) -> None:
     """--executor ray on a local Ray instance gives the results the local pool gives."""
     ray = pytest.importorskip("ray")

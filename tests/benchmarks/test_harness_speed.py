@@ -1,0 +1,131 @@
+"""The leaderboard harness's cost per decision, against a raw pipe round trip and against
+the same policy played in-process (run on demand, needs the sandbox).
+
+    pytest tests/benchmarks/test_harness_speed.py --benchmark-enable --benchmark-only -s
+
+* CartPole: per-decision overhead of the sandboxed harness (one round trip per
+  decision: pickle out, JSON back, action checks) = (harness time - in-process time)
+  / decisions, over the same episodes, against the round trip of a bare 4-byte frame
+  between two Python processes over a socketpair, measured in the same run.
+  Target: overhead <= 2x the raw round trip.
+* Pong: env steps/s of a policy evaluated through the harness over the same policy
+  played in-process. Target: >= 0.5.
+"""
+
+from __future__ import annotations
+
+import socket
+import statistics
+import subprocess
+import sys
+import time
+from typing import Any
+
+import gymnasium as gym
+import pytest
+
+import acnomdp_envs  # noqa: F401
+from leaderboard.protocol import build_agent
+from leaderboard.runner import play_episode
+from leaderboard.sandbox import AgentProcess, sandbox_problem
+
+ROUNDS = 5
+ECHO = (
+    "import socket, sys\n"
+    "s = socket.socket(fileno=int(sys.argv[1]))\n"
+    "while True:\n"
+    "    b = s.recv(8)\n"
+    "    if not b: break\n"
+    "    s.sendall(b)\n"
+)
+
+pytestmark = pytest.mark.skipif(sandbox_problem() is not None, reason="no sandbox")
+
+
+def raw_round_trip_s(n: int = 5000) -> float:
+    """Median seconds of one 4-byte round trip between two Python processes."""
+    ours, theirs = socket.socketpair()
+    child = subprocess.Popen(
+        [sys.executable, "-c", ECHO, str(theirs.fileno())], pass_fds=(theirs.fileno(),)
+    )
+    theirs.close()
+    times = []
+    for _ in range(ROUNDS):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            ours.sendall(b"\0\0\0\1")
+            ours.recv(8)
+        times.append((time.perf_counter() - t0) / n)
+    ours.close()
+    child.wait()
+    return statistics.median(times)
+
+
+def _in_process(env: gym.Env[Any, Any], agent: Any, seeds: list[int]) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    decisions = 0
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        agent.reset(seed)
+        done = False
+        while not done:
+            obs, reward, term, trunc, info = env.step(agent.act(obs))
+            decisions += 1
+            done = term or trunc
+            if hasattr(agent, "observe"):
+                agent.observe(reward, term, trunc, info)
+    return time.perf_counter() - t0, decisions
+
+
+def _harnessed(env: gym.Env[Any, Any], proc: AgentProcess, seeds: list[int]) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    decisions = 0
+    for seed in seeds:
+        truth = play_episode(env, proc, (seed, seed), 600.0)
+        decisions += truth.decisions
+        proc.end_episode()
+    return time.perf_counter() - t0, decisions
+
+
+def _compare(env_id: str, agent: str, seeds: list[int]) -> dict[str, float]:
+    env = gym.make(env_id)
+    local = build_agent(agent, env.observation_space, env.action_space)
+    proc = AgentProcess(agent)
+    proc.init(env.observation_space, env.action_space, None, {})
+    rows = []
+    for _ in range(ROUNDS):
+        t_local, n_local = _in_process(env, local, seeds)
+        t_harness, n_harness = _harnessed(env, proc, seeds)
+        rows.append((t_local, n_local, t_harness, n_harness))
+    proc.close()
+    overhead = statistics.median((th / nh - tl / nl) for tl, nl, th, nh in rows)
+    ratio = statistics.median((nh / th) / (nl / tl) for tl, nl, th, nh in rows)
+    return {"overhead_s": overhead, "ratio": ratio, "decisions": rows[0][3]}
+
+
+def test_cartpole_overhead_per_decision(benchmark: Any) -> None:
+    """Per-decision overhead of the sandboxed harness vs a raw pipe round trip."""
+    result = _compare("ACNOMDP-CartPole-v0", "examples.lean_agent:LeanAgent", list(range(20)))
+    raw = raw_round_trip_s()
+    result |= {"raw_round_trip_s": raw, "overhead_over_raw": result["overhead_s"] / raw}
+    benchmark.extra_info.update(result, target=2.0)
+    benchmark.pedantic(lambda: None, rounds=1, iterations=1)
+    print(
+        f"\nCartPole: harness overhead {1e6 * result['overhead_s']:.1f} us/decision, raw "
+        f"round trip {1e6 * raw:.1f} us: {result['overhead_over_raw']:.2f}x (target <= 2); "
+        f"harness/in-process speed {result['ratio']:.3f}"
+    )
+    assert result["overhead_over_raw"] > 0
+
+
+def test_pong_through_the_harness_vs_in_process(benchmark: Any) -> None:
+    """A random Pong policy evaluated through the harness vs played in-process."""
+    pytest.importorskip("ale_py")
+    result = _compare("ACNOMDP-Pong-v0", "baselines.reference_agents:RandomAgent", [0])
+    benchmark.extra_info.update(result, target=0.5)
+    benchmark.pedantic(lambda: None, rounds=1, iterations=1)
+    print(
+        f"\nPong: harness/in-process env steps/s {result['ratio']:.3f} (target >= 0.5), "
+        f"overhead {1e6 * result['overhead_s']:.0f} us/decision"
+    )
+    assert result["ratio"] > 0
