@@ -1,0 +1,638 @@
+"""Probe noise settings for tracks where measuring pays, and their reference scores.
+
+For each task and noise setting (``sticky_actions`` p, LunarLander's wind) the script
+plays, on the measure interface:
+
+* ``mpc-every-k`` (k = 1, 2, 3, 5, 10) and ``mpc-never``: a lean model-predictive
+  controller that acts on its *belief*: the measured state when the observation is
+  fresh, otherwise its own model's one-step prediction from the previous belief and the
+  control it chose (it does not know which controls stuck). It measures on decisions
+  ``k-1, 2k-1, ...``. Controllers: CartPole pushes toward ``theta + 0.5 theta_dot``
+  (own CartPole-v1 equations); Acrobot applies torque ``-sign(theta1_dot)`` (the model
+  is a noise-free ``AcrobotEnv`` stepped from the belief); LunarLander is Gymnasium's
+  ``heuristic`` (the model: dead reckoning, gravity and per-engine velocity changes
+  fitted by least squares on seeded rollouts, see :func:`fit_lander_model`).
+* ``clairvoyant``: the same controller on the true state every step, never measuring,
+  so it is paid as an agent that never measures (the upper reference).
+* The no-training agents of ``baselines.reference_agents`` (random control):
+  ``random``, ``always``, ``never``, ``every-2/3/5`` (the best one: the lower reference).
+
+Each (task, setting, agent) plays ``--episodes`` episodes reset with seeds 20000 + i
+(disjoint from the leaderboard's and the baselines' seeds); per episode it records the
+costed return, the true extrinsic return, success (the leaderboard's rule), env steps
+and measurements, from the env-side ground truth. Results are appended to
+``runs/probe_tracks/results.jsonl`` one (task, setting, agent) at a time, so a killed
+run resumes. ``--report`` prints the tables (means with percentile-bootstrap 95% CIs);
+``--write-docs`` writes the proposed tracks (:data:`PROPOSED`) with their references to
+``docs/track_probes.json``.
+
+Usage::
+
+    nice -n 19 python scripts/probe_tracks.py                # all probes (~10 min, 2 cores)
+    python scripts/probe_tracks.py --report --write-docs docs/track_probes.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import acnomdp_envs
+from acnomdp_envs import MeasureWrapper
+from acnomdp_envs.defaults import TASKS
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # baselines/ and leaderboard/ from a checkout
+
+from baselines.reference_agents import (  # noqa: E402
+    AlwaysMeasure,
+    MeasureEveryK,
+    NeverMeasure,
+    RandomAgent,
+)
+from leaderboard.tracks import is_success  # noqa: E402
+
+SEED0 = 20_000
+SCHEDULES = (1, 2, 3, 5, 10, 0)  # measure every k-th step; 0: never
+BOOTSTRAP_REPS = 2000
+LIGHT_WIND = {"enable_wind": True, "wind_power": 5.0, "turbulence_power": 0.5}
+WIND = {"enable_wind": True, "wind_power": 10.0, "turbulence_power": 1.0}
+STRONG_WIND = {"enable_wind": True, "wind_power": 15.0, "turbulence_power": 1.5}
+
+
+# ---------------------------------------------------------------------------
+# Settings
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Setting:
+    """One task under one noise setting: the env id and its kwargs."""
+
+    task: str  # "CartPole", "Acrobot", "LunarLander"
+    label: str
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def env_id(self) -> str:
+        return TASKS[self.task].env_id
+
+    @property
+    def key(self) -> str:
+        return f"{self.task}/{self.label}"
+
+
+SUCCESS = {"CartPole": "survive_time_limit", "Acrobot": "reach_goal", "LunarLander": "landed"}
+
+SETTINGS: tuple[Setting, ...] = (
+    *(
+        Setting("CartPole", f"sticky{p:g}", {"sticky_actions": p})
+        for p in (0.0, 0.05, 0.1, 0.15, 0.2, 0.25)
+    ),
+    # A higher cost c widens the part of the score range that measuring decides.
+    *(
+        Setting("CartPole", f"sticky{p:g}-c{c:g}", {"cost": c, "sticky_actions": p})
+        for p in (0.1, 0.15)
+        for c in (1.5, 2.0)
+    ),
+    *(
+        Setting("Acrobot", f"sticky{p:g}", {"sticky_actions": p})
+        for p in (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
+    ),
+    *(
+        Setting("Acrobot", f"sticky{p:g}-c{c:g}", {"cost": c, "sticky_actions": p})
+        for p in (0.2, 0.3)
+        for c in (-0.6,)
+    ),
+    Setting("LunarLander", "defer", {"reward_mode": "defer"}),
+    Setting("LunarLander", "defer-wind5", {"reward_mode": "defer", "base_kwargs": LIGHT_WIND}),
+    Setting("LunarLander", "defer-wind10", {"reward_mode": "defer", "base_kwargs": WIND}),
+    Setting("LunarLander", "defer-wind15", {"reward_mode": "defer", "base_kwargs": STRONG_WIND}),
+    Setting(
+        "LunarLander",
+        "defer-wind10-sticky0.1",
+        {"reward_mode": "defer", "base_kwargs": WIND, "sticky_actions": 0.1},
+    ),
+)
+
+#: The proposed tracks: name, the setting whose probes back it, a description.
+PROPOSED: tuple[tuple[str, str, str], ...] = (
+    (
+        "cartpole-sticky",
+        "CartPole/sticky0.1-c2",
+        "CartPole with sticky controls p = 0.1 (the state between measurements cannot be "
+        "simulated exactly) and intrinsic reward c = 2.0 per unmeasured step (bonus, "
+        "extrinsic withheld, 200 env steps): a measurement costs as much as a step earns.",
+    ),
+    (
+        "lunarlander-wind-defer",
+        "LunarLander/defer-wind10",
+        "The paper's LunarLander (c = 0.1 bonus, 400 env steps) with the extrinsic reward "
+        "of unmeasured steps deferred, and LunarLander's own wind (power 10) and "
+        "turbulence (power 1), whose phases are drawn at every reset.",
+    ),
+)
+
+
+# ---------------------------------------------------------------------------
+# Controllers and their models
+# ---------------------------------------------------------------------------
+class CartPoleController:
+    """Push toward ``theta + 0.5 theta_dot``; CartPole-v1's own equations as the model."""
+
+    n_controls = 2
+
+    @staticmethod
+    def state_of(obs: np.ndarray) -> tuple[float, ...]:
+        return tuple(float(v) for v in obs[:4])
+
+    @staticmethod
+    def control(state: tuple[float, ...]) -> int:
+        return int(state[2] + 0.5 * state[3] > 0)
+
+    @staticmethod
+    def predict(state: tuple[float, ...], control: int) -> tuple[float, ...]:
+        """One euler step of CartPole-v1 (gravity 9.8, masses 1.0/0.1, length 0.5)."""
+        x, x_dot, theta, theta_dot = state
+        force = 10.0 if control == 1 else -10.0
+        cos, sin = math.cos(theta), math.sin(theta)
+        temp = (force + 0.05 * theta_dot**2 * sin) / 1.1
+        theta_acc = (9.8 * sin - cos * temp) / (0.5 * (4.0 / 3.0 - 0.1 * cos**2 / 1.1))
+        x_acc = temp - 0.05 * theta_acc * cos / 1.1
+        tau = 0.02
+        return (
+            x + tau * x_dot,
+            x_dot + tau * x_acc,
+            theta + tau * theta_dot,
+            theta_dot + tau * theta_acc,
+        )
+
+
+class AcrobotController:
+    """Torque ``-sign(theta1_dot)`` (pumps energy); a noise-free AcrobotEnv as the model."""
+
+    n_controls = 3
+
+    def __init__(self) -> None:
+        self._model: Any = gym.make("Acrobot-v1").unwrapped
+
+    @staticmethod
+    def state_of(obs: np.ndarray) -> np.ndarray:
+        c1, s1, c2, s2, d1, d2 = (float(v) for v in obs[:6])
+        return np.array([math.atan2(s1, c1), math.atan2(s2, c2), d1, d2])
+
+    @staticmethod
+    def control(state: np.ndarray) -> int:
+        return 0 if state[2] > 0 else 2
+
+    def predict(self, state: np.ndarray, control: int) -> np.ndarray:
+        self._model.state = np.array(state, dtype=np.float64)
+        self._model.step(control)
+        return np.array(self._model.state)
+
+
+@dataclass
+class LanderModel:
+    """Dead reckoning in observation units plus fitted velocity changes per engine."""
+
+    gravity: float  # change of obs[3] (vertical velocity) per step, engines off
+    dv: dict[int, tuple[float, float, float]]  # action -> change of obs[2], obs[3], obs[5]
+
+    def predict(self, s: np.ndarray, control: int) -> np.ndarray:
+        n = s.copy()
+        # LunarLander-v3's observation scales: x = pos/10, vx = 0.2 vel (W/SCALE/2 = 10,
+        # FPS 50), y = pos/6.67, vy = 0.133 vel, omega = 0.4 angular velocity.
+        n[0] += s[2] / 100.0
+        n[1] += 0.0225 * s[3]
+        n[4] += s[5] / 20.0
+        dvx, dvy, dw = self.dv.get(control, (0.0, 0.0, 0.0))
+        n[2] += dvx
+        n[3] += self.gravity + dvy
+        n[5] += dw
+        return n
+
+
+def fit_lander_model(episodes: int = 10) -> LanderModel:
+    """Least-squares velocity changes per action from seeded heuristic rollouts.
+
+    Rollouts use seeds 30000 + i (disjoint from the probe seeds), no wind; only steps in
+    flight (no leg contact) are used. The changes of ``vx``, ``vy`` and ``omega`` are
+    fitted as a constant per action, with the main engine's thrust rotated by the angle.
+    """
+    from gymnasium.envs.box2d.lunar_lander import heuristic
+
+    env: Any = gym.make("LunarLander-v3").unwrapped
+    fake = SimpleNamespace(unwrapped=SimpleNamespace(continuous=False))
+    rows: dict[int, list[np.ndarray]] = {0: [], 1: [], 2: [], 3: []}
+    rng = np.random.default_rng(0)
+    for i in range(episodes):
+        s, _ = env.reset(seed=30_000 + i)
+        for _ in range(400):
+            a = int(heuristic(fake, s)) if rng.random() < 0.7 else int(rng.integers(4))
+            n, _, terminated, truncated, _ = env.step(a)
+            if s[6] == 0 and s[7] == 0 and n[6] == 0 and n[7] == 0:
+                rows[a].append(np.array([n[2] - s[2], n[3] - s[3], n[5] - s[5]]))
+            s = n
+            if terminated or truncated:
+                break
+    gravity = float(np.mean([r[1] for r in rows[0]]))
+    dv = {}
+    for a in (1, 2, 3):
+        mean = np.mean(rows[a], axis=0)
+        dv[a] = (float(mean[0]), float(mean[1]) - gravity, float(mean[2]))
+    return LanderModel(gravity, dv)
+
+
+class LunarLanderController:
+    """Gymnasium's LunarLander ``heuristic``; :class:`LanderModel` as the model."""
+
+    n_controls = 4
+    _model: LanderModel | None = None
+
+    def __init__(self) -> None:
+        from gymnasium.envs.box2d.lunar_lander import heuristic
+
+        self._heuristic = heuristic
+        self._fake = SimpleNamespace(unwrapped=SimpleNamespace(continuous=False))
+        if LunarLanderController._model is None:
+            LunarLanderController._model = fit_lander_model()
+        self.model = LunarLanderController._model
+
+    @staticmethod
+    def state_of(obs: np.ndarray) -> np.ndarray:
+        return np.array(obs[:8], dtype=np.float64)
+
+    def control(self, state: np.ndarray) -> int:
+        return int(self._heuristic(self._fake, state))
+
+    def predict(self, state: np.ndarray, control: int) -> np.ndarray:
+        return self.model.predict(state, control)
+
+
+CONTROLLERS: dict[str, Callable[[], Any]] = {
+    "CartPole": CartPoleController,
+    "Acrobot": AcrobotController,
+    "LunarLander": LunarLanderController,
+}
+
+
+class Peek(gym.Wrapper[Any, Any, Any, Any]):
+    """Keeps the base env's latest observation for the clairvoyant (env side only)."""
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        self.true_obs, info = self.env.reset(**kwargs)
+        return self.true_obs, info
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        out = self.env.step(action)
+        self.true_obs = out[0]
+        return out
+
+
+def make_env(setting: Setting, clairvoyant: bool = False) -> Any:
+    """The registered id; for the clairvoyant the same AC-NOMDP over a peeking base."""
+    if not clairvoyant:
+        return gym.make(setting.env_id, **setting.env_kwargs)
+    task = TASKS[setting.task]
+    kwargs = dict(setting.env_kwargs)
+    base_kwargs = {**task.base_kwargs, **kwargs.pop("base_kwargs", {})}
+    base = gym.make(task.base_id, disable_env_checker=True, **base_kwargs).unwrapped
+    kwargs.setdefault("time_limit", task.time_limit)
+    cost = kwargs.pop("cost", task.cost)
+    return MeasureWrapper(Peek(base), cost, **kwargs)
+
+
+# ---------------------------------------------------------------------------
+# Playing
+# ---------------------------------------------------------------------------
+def play_mpc(env: Any, ctrl: Any, k: int, seed: int) -> None:
+    """One episode of the model-predictive controller measuring every k-th step."""
+    obs, _ = env.reset(seed=seed)
+    belief = ctrl.state_of(obs)
+    n = ctrl.n_controls
+    t, done = 0, False
+    while not done:
+        control = ctrl.control(belief)
+        measure = k > 0 and (t + 1) % k == 0
+        obs, _, terminated, truncated, _ = env.step(control + n * int(measure))
+        belief = ctrl.state_of(obs) if obs[-1] == 1 else ctrl.predict(belief, control)
+        done, t = terminated or truncated, t + 1
+
+
+def play_clairvoyant(env: Any, ctrl: Any, seed: int) -> None:
+    """The controller on the true state every step, never measuring."""
+    env.reset(seed=seed)
+    peek = env.env
+    done = False
+    while not done:
+        control = ctrl.control(ctrl.state_of(np.asarray(peek.true_obs)))
+        _, _, terminated, truncated, _ = env.step(control)
+        done = terminated or truncated
+
+
+REFERENCE_AGENTS: dict[str, tuple[type, dict[str, Any]]] = {
+    "random": (RandomAgent, {}),
+    "always": (AlwaysMeasure, {}),
+    "never": (NeverMeasure, {}),
+    "every-2": (MeasureEveryK, {"k": 2}),
+    "every-3": (MeasureEveryK, {"k": 3}),
+    "every-5": (MeasureEveryK, {"k": 5}),
+}
+
+
+def play_reference(env: Any, agent: Any, seed: int) -> None:
+    obs, _ = env.reset(seed=seed)
+    agent.reset(seed)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(agent.act(obs))
+        done = terminated or truncated
+
+
+def agent_names() -> list[str]:
+    return [f"mpc-every-{k}" if k else "mpc-never" for k in SCHEDULES] + [
+        "clairvoyant",
+        *REFERENCE_AGENTS,
+    ]
+
+
+def run_agent(setting: Setting, name: str, episodes: int) -> dict[str, Any]:
+    """Play ``episodes`` episodes of agent ``name``; per-episode figures from the truth."""
+    env = make_env(setting, clairvoyant=name == "clairvoyant")
+    ctrl = CONTROLLERS[setting.task]()
+    rule = SUCCESS[setting.task]
+    agent = None
+    if name in REFERENCE_AGENTS:
+        cls, kw = REFERENCE_AGENTS[name]
+        agent = cls(env.observation_space, env.action_space, **kw)
+    rows: dict[str, list[Any]] = {
+        k: [] for k in ("costed", "extrinsic", "success", "env_steps", "measurements")
+    }
+    start = time.perf_counter()
+    for i in range(episodes):
+        seed = SEED0 + i
+        if name == "clairvoyant":
+            play_clairvoyant(env, ctrl, seed)
+        elif agent is not None:
+            play_reference(env, agent, seed)
+        else:
+            k = 0 if name == "mpc-never" else int(name.rsplit("-", 1)[1])
+            play_mpc(env, ctrl, k, seed)
+        truth = env.get_wrapper_attr("ground_truth")
+        rows["costed"].append(truth.costed_return)
+        rows["extrinsic"].append(truth.extrinsic_return)
+        rows["success"].append(bool(is_success(rule, truth)))
+        rows["env_steps"].append(truth.env_steps)
+        rows["measurements"].append(truth.measurements)
+    return {
+        "setting": setting.key,
+        "env_id": setting.env_id,
+        "env_kwargs": setting.env_kwargs,
+        "agent": name,
+        "episodes": episodes,
+        "seeds": [SEED0, SEED0 + episodes - 1],
+        "wall_s": round(time.perf_counter() - start, 2),
+        **rows,
+    }
+
+
+# ---------------------------------------------------------------------------
+# Statistics and reports
+# ---------------------------------------------------------------------------
+def bootstrap_ci(values: list[float], reps: int = BOOTSTRAP_REPS, seed: int = 0) -> list[float]:
+    """Percentile-bootstrap 95% interval of the mean (episodes resampled)."""
+    x = np.asarray(values, dtype=np.float64)
+    idx = np.random.default_rng(seed).integers(0, len(x), (reps, len(x)))
+    means = x[idx].mean(axis=1)
+    return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
+
+
+def paired_difference(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    """Mean costed-return difference a - b over the same episode seeds, paired 95% CI."""
+    n = min(a["episodes"], b["episodes"])
+    diff = [x - y for x, y in zip(a["costed"][:n], b["costed"][:n], strict=True)]
+    return {"mean": float(np.mean(diff)), "ci95": bootstrap_ci(diff)}
+
+
+def summary(row: dict[str, Any]) -> dict[str, Any]:
+    costed = row["costed"]
+    return {
+        "success": float(np.mean(row["success"])),
+        "success_ci95": bootstrap_ci([float(s) for s in row["success"]]),
+        "costed_mean": float(np.mean(costed)),
+        "costed_ci95": bootstrap_ci(costed),
+        "extrinsic_mean": float(np.mean(row["extrinsic"])),
+        "env_steps_mean": float(np.mean(row["env_steps"])),
+        "measured_fraction": float(np.sum(row["measurements"]) / max(1, np.sum(row["env_steps"]))),
+    }
+
+
+def load(path: Path) -> dict[tuple[str, str], dict[str, Any]]:
+    if not path.exists():
+        return {}
+    out = {}
+    for line in path.read_text().splitlines():
+        row = json.loads(line)
+        out[(row["setting"], row["agent"])] = row
+    return out
+
+
+def normalization(
+    results: dict[tuple[str, str], dict[str, Any]], key: str
+) -> tuple[float | None, float | None]:
+    """(lower, upper): the best no-training agent's and the clairvoyant's mean costed return."""
+    lows = [
+        float(np.mean(results[(key, a)]["costed"])) for a in REFERENCE_AGENTS if (key, a) in results
+    ]
+    up = results.get((key, "clairvoyant"))
+    return (max(lows) if lows else None, float(np.mean(up["costed"])) if up else None)
+
+
+def sweep_table(results: dict[tuple[str, str], dict[str, Any]], task: str) -> None:
+    """One row per setting of ``task``: success and mean costed return per schedule."""
+    names = [f"mpc-every-{k}" if k else "mpc-never" for k in SCHEDULES] + ["clairvoyant"]
+    print(f"\n{task}: success / mean costed return (normalized), {SEED0}+i\n")
+    print("| setting | " + " | ".join(names) + " | best no-training |")
+    print("|---" * (len(names) + 2) + "|")
+    for setting in SETTINGS:
+        if setting.task != task or (setting.key, "clairvoyant") not in results:
+            continue
+        lower, upper = normalization(results, setting.key)
+        cells = []
+        for name in names:
+            row = results.get((setting.key, name))
+            if row is None:
+                cells.append("-")
+                continue
+            m = float(np.mean(row["costed"]))
+            norm = (m - lower) / (upper - lower) if lower is not None and upper else math.nan
+            cells.append(f"{100 * np.mean(row['success']):.0f}% / {m:.1f} ({norm:.2f})")
+        best = max(
+            (results[(setting.key, a)] for a in REFERENCE_AGENTS if (setting.key, a) in results),
+            key=lambda r: float(np.mean(r["costed"])),
+        )
+        cells.append(f"{best['agent']} {float(np.mean(best['costed'])):.1f}")
+        print(f"| {setting.label} | " + " | ".join(cells) + " |")
+
+
+def report(results: dict[tuple[str, str], dict[str, Any]]) -> None:
+    """One Markdown table per setting: success, costed return with CI, per agent."""
+    for setting in SETTINGS:
+        rows = [(a, results.get((setting.key, a))) for a in agent_names()]
+        if not any(r for _, r in rows):
+            continue
+        print(f"\n{setting.key} ({setting.env_id}, {json.dumps(setting.env_kwargs)})\n")
+        print(
+            "| agent | success | costed return [95% CI] | normalized | extrinsic | env steps "
+            "| measured |"
+        )
+        print("|---|---|---|---|---|---|---|")
+        lower, upper = normalization(results, setting.key)
+        for name, row in rows:
+            if row is None:
+                continue
+            s = summary(row)
+            lo, hi = s["costed_ci95"]
+            norm = (
+                f"{(s['costed_mean'] - lower) / (upper - lower):.2f}"
+                if upper is not None and lower is not None and upper > lower
+                else "n/a"
+            )
+            print(
+                f"| {name} | {100 * s['success']:.0f}% | {s['costed_mean']:.1f} "
+                f"[{lo:.1f}, {hi:.1f}] | {norm} | {s['extrinsic_mean']:.1f} | "
+                f"{s['env_steps_mean']:.1f} | {100 * s['measured_fraction']:.0f}% |"
+            )
+
+
+def reference(row: dict[str, Any], how: str) -> dict[str, Any]:
+    s = summary(row)
+    return {
+        "agent": row["agent"],
+        "mean": round(s["costed_mean"], 3),
+        "ci95": [round(v, 3) for v in s["costed_ci95"]],
+        "success": round(s["success"], 3),
+        "episodes": row["episodes"],
+        "seeds": row["seeds"],
+        "how": how,
+    }
+
+
+def proposed_tracks(results: dict[tuple[str, str], dict[str, Any]]) -> dict[str, Any]:
+    """The proposed tracks with their lower and upper references (costed return)."""
+    tracks = []
+    for name, key, description in PROPOSED:
+        setting = next(s for s in SETTINGS if s.key == key)
+        lower_rows = [results[(key, a)] for a in REFERENCE_AGENTS]
+        best = max(lower_rows, key=lambda r: float(np.mean(r["costed"])))
+        task = TASKS[setting.task]
+        env_kwargs = {
+            "cost": task.cost,
+            "cost_model": "bonus",
+            "reward_mode": "withhold",
+            "time_limit": task.time_limit,
+            "sticky_actions": 0.0,
+            **setting.env_kwargs,
+        }
+        tracks.append(
+            {
+                "name": name,
+                "env_id": setting.env_id,
+                "env_kwargs": env_kwargs,
+                "success": SUCCESS[setting.task],
+                "description": description,
+                "score": "mean costed return (what the agent was paid), env-side truth",
+                "lower_reference": reference(
+                    best,
+                    "best mean costed return of the no-training agents of "
+                    "baselines.reference_agents (random control; random, always, never, "
+                    "every-2, every-3, every-5 measure rules), measure interface",
+                ),
+                "upper_reference": reference(
+                    results[(key, "clairvoyant")],
+                    "clairvoyant: the task's lean controller (scripts/probe_tracks.py) on "
+                    "the true state every env step, never measuring, so paid as an agent "
+                    "that never measures",
+                ),
+                "probe": {
+                    a: {
+                        **summary(results[(key, a)]),
+                        "minus_mpc_every_1": paired_difference(
+                            results[(key, a)], results[(key, "mpc-every-1")]
+                        ),
+                    }
+                    for a in agent_names()
+                    if (key, a) in results and (a.startswith("mpc") or a == "clairvoyant")
+                },
+            }
+        )
+    return {
+        "generated_by": "scripts/probe_tracks.py --write-docs",
+        "acnomdp_envs_version": acnomdp_envs.__version__,
+        "episode_seeds": f"{SEED0} + i, one episode each",
+        "bootstrap": f"percentile, {BOOTSTRAP_REPS} resamples of episodes, 95%",
+        "tracks": tracks,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--out", type=Path, default=ROOT / "runs" / "probe_tracks")
+    parser.add_argument("--tasks", default="CartPole,Acrobot,LunarLander")
+    parser.add_argument(
+        "--settings", default=None, help="comma-separated setting keys (default: all)"
+    )
+    parser.add_argument("--report", action="store_true", help="print the tables only")
+    parser.add_argument("--write-docs", type=Path, default=None)
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1; got {args.episodes}")
+    tasks = args.tasks.split(",")
+    unknown = sorted(set(tasks) - set(CONTROLLERS))
+    if unknown:
+        parser.error(f"--tasks must be among {sorted(CONTROLLERS)}; got {unknown}")
+    path = args.out / "results.jsonl"
+    results = load(path)
+    if not args.report and not args.write_docs:
+        args.out.mkdir(parents=True, exist_ok=True)
+        for setting in SETTINGS:
+            if setting.task not in tasks or (
+                args.settings and setting.key not in args.settings.split(",")
+            ):
+                continue
+            for name in agent_names():
+                done = results.get((setting.key, name))
+                if done is not None and done["episodes"] >= args.episodes:
+                    continue
+                row = run_agent(setting, name, args.episodes)
+                with path.open("a") as fh:
+                    fh.write(json.dumps(row) + "\n")
+                results[(setting.key, name)] = row
+                s = summary(row)
+                print(
+                    f"{setting.key:28s} {name:14s} success {100 * s['success']:5.1f}% "
+                    f"costed {s['costed_mean']:8.2f} ({row['wall_s']:.1f}s)",
+                    flush=True,
+                )
+    for task in tasks:
+        sweep_table(results, task)
+    report(results)
+    if args.write_docs:
+        doc = proposed_tracks(results)
+        args.write_docs.write_text(json.dumps(doc, indent=2) + "\n")
+        print(f"\nwrote {args.write_docs}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
