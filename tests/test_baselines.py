@@ -584,7 +584,7 @@ def test_lean_configs_and_the_config_flag() -> None:
     assert (dqn.train_freq, dqn.shared_torso, run.device, run.torch_threads) == (4, True, "cpu", 1)
     assert dataclasses.replace(dqn, train_freq=1, shared_torso=False) == paper
     _, osm = get_config("ACNOMDP-Pong-v0", "osmboa", "lean")
-    assert (osm.train_freq, osm.shared_torso) == (4, False)
+    assert (osm.train_freq, osm.shared_torso) == (8, False)
     with pytest.raises(SystemExit):
         parse_args(["--env", "ACNOMDP-Pong-v0", "--config", "huge"])
     with pytest.raises(ValueError, match="not one of"):

@@ -1,8 +1,10 @@
 """OSMBOA on ACNOMDP-Pong-v0, compute-lean for CPU: ``--config lean`` (docs/PONG.md).
 
-The paper's settings (``pong_osmboa.py``) with one gradient step every 4 decisions
-(the Nature-DQN / SB3 Atari default) instead of every decision, on the CPU (one torch
-thread) with cheap greedy validation. OSMBOA has one network already.
+The paper's settings (``pong_osmboa.py``) with one gradient step every 8 decisions
+instead of every decision, on the CPU (one torch thread) with cheap greedy validation.
+OSMBOA decides every env step, so this is one update per 8 env steps: the rate the lean
+DMSOA gets from one update per 4 decisions at its measured ~2 env steps per decision.
+OSMBOA has one network already.
 """
 
 import dataclasses
@@ -22,4 +24,4 @@ RUN = RunConfig(
     device="cpu",
     torch_threads=1,
 )
-DQN = dataclasses.replace(PAPER, train_freq=4)
+DQN = dataclasses.replace(PAPER, train_freq=8)
