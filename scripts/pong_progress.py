@@ -43,7 +43,7 @@ def points(score: float) -> tuple[float, float]:
     return (21.0 + score, 21.0) if score <= 0 else (21.0, 21.0 - score)
 
 
-def status(run_dir: Path, last: int = 10) -> dict[str, Any]:
+def status(run_dir: Path, last: int = 10, window: int = 10) -> dict[str, Any]:
     """The run's progress (see the module docstring)."""
     episodes = _rows(run_dir / "episodes.jsonl")
     train = _rows(run_dir / "train.jsonl")
@@ -88,7 +88,27 @@ def status(run_dir: Path, last: int = 10) -> dict[str, Any]:
         out["log_env_steps"] = train[-1]["env_steps"]
         out["updates"] = train[-1]["updates"]
         out["env_steps_per_s_cumulative"] = train[-1]["env_steps_per_s"]
+        out["env_steps_per_s_recent"] = recent_speed(train, window)
     return out
+
+
+def recent_speed(train: list[dict[str, Any]], window: int = 10) -> float | None:
+    """Env steps/s over the last ``window`` rows of ``train.jsonl``.
+
+    Each row holds the cumulative rate since the run started (a resume continues the
+    clock), so its time is ``env_steps / rate``; the recent rate is the slope.
+
+    Example:
+        >>> recent_speed([{"env_steps": 100, "env_steps_per_s": 10.0},
+        ...               {"env_steps": 300, "env_steps_per_s": 15.0}], 1)
+        20.0
+    """
+    rows = [r for r in train if r.get("env_steps_per_s")]
+    if len(rows) < 2:
+        return None
+    a, b = rows[-1 - min(window, len(rows) - 1)], rows[-1]
+    dt = b["env_steps"] / b["env_steps_per_s"] - a["env_steps"] / a["env_steps_per_s"]
+    return round((b["env_steps"] - a["env_steps"]) / dt, 1) if dt > 0 else None
 
 
 def figure(run_dir: Path, path: Path, title: str) -> None:
