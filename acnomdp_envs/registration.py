@@ -8,7 +8,11 @@ import gymnasium as gym
 
 from acnomdp_envs.config import INTERFACES, check_choice
 from acnomdp_envs.defaults import TASKS, TaskDefaults
+from acnomdp_envs.tabular.tasks import TABULAR_TASKS, register_base_envs
 from acnomdp_envs.wrappers import ACNOMDPWrapper, MacroWrapper, MeasureWrapper
+
+# The tabular tasks (acnomdp_envs.tabular) are registered like every other task.
+TASKS.update({t.name: t for t in TABULAR_TASKS})
 
 ENTRY_POINT = "acnomdp_envs.registration:make_acnomdp"
 #: The batched implementation ``gym.make_vec`` uses by default where one exists.
@@ -94,6 +98,7 @@ def has_batched_implementation(task: TaskDefaults) -> bool:
 
 def register_envs() -> None:
     """Register every ``ACNOMDP-<Name>-v0`` id (idempotent; done on import)."""
+    register_base_envs()
     for task in TASKS.values():
         if task.env_id in gym.registry:
             continue
@@ -105,8 +110,8 @@ def register_envs() -> None:
                 "task": task.name,
                 "interface": "measure",
                 "cost": task.cost,
-                "cost_model": "bonus",
-                "reward_mode": "withhold",
+                "cost_model": getattr(task, "cost_model", "bonus"),
+                "reward_mode": getattr(task, "reward_mode", "withhold"),
                 "stale": "last",
                 "noise_std": 0.1,
                 "obs_flag": None,

@@ -1,0 +1,99 @@
+"""The solver's typed configuration: the AC-NOMDP's payment rules, the criterion, the cap."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from acnomdp_envs.config import (
+    COST_MODELS,
+    REWARD_MODES,
+    CostModel,
+    RewardMode,
+    check_choice,
+)
+
+
+def _check_int(name: str, value: Any, low: int, allowed: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name} must be {allowed}; got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """What the exact solver needs besides the tables.
+
+    Args:
+        cost: The measurement cost ``c`` (as in :class:`~acnomdp_envs.ACNOMDPConfig`).
+        cost_model: ``"bonus"`` or ``"penalty"``.
+        reward_mode: ``"withhold"``, ``"defer"`` or ``"reveal"``.
+        discount: ``gamma`` in ``(0, 1]``, per env step (a macro step's i-th env step is
+            discounted by ``gamma**i``, as ``info["step_rewards"]`` is meant to be).
+        time_limit: The episode's truncation in env steps (the wrapper's
+            ``time_limit``); ``None`` only with ``discount < 1`` (then the value is the
+            infinite-horizon one, to ``tol``).
+        horizon: ``H``, the most consecutive unmeasured env steps of the measure
+            interface's capped problem (``0``: always measure).
+        max_repeat: ``K`` of the macro interface.
+        tol: Convergence tolerance of the infinite-horizon iteration.
+
+    Example:
+        >>> SolverConfig(cost=0.01, cost_model="penalty", time_limit=100).horizon
+        2
+        >>> SolverConfig(cost=0.01, time_limit=None)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        ValueError: time_limit must be an integer >= 1 when discount is 1 ...
+    """
+
+    cost: float
+    cost_model: CostModel = "bonus"
+    reward_mode: RewardMode = "withhold"
+    discount: float = 1.0
+    time_limit: int | None = None
+    horizon: int = 2
+    max_repeat: int = 3
+    tol: float = 1e-10
+
+    def __post_init__(self) -> None:
+        if isinstance(self.cost, bool) or not isinstance(self.cost, (int, float)):
+            raise ValueError(f"cost must be a finite real number; got {self.cost!r}")
+        if not math.isfinite(float(self.cost)):
+            raise ValueError(f"cost must be a finite real number; got {self.cost!r}")
+        object.__setattr__(self, "cost", float(self.cost))
+        check_choice("cost_model", self.cost_model, COST_MODELS)
+        check_choice("reward_mode", self.reward_mode, REWARD_MODES)
+        if self.cost_model == "penalty" and self.cost < 0:
+            raise ValueError(f"cost must be >= 0 with cost_model='penalty'; got {self.cost!r}")
+        d = self.discount
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0.0 < float(d) <= 1.0:
+            raise ValueError(f"discount must be a number in (0, 1]; got {d!r}")
+        object.__setattr__(self, "discount", float(d))
+        if self.time_limit is None:
+            if self.discount == 1.0:
+                raise ValueError(
+                    "time_limit must be an integer >= 1 when discount is 1 (the undiscounted "
+                    "value of an unlimited episode is not finite); got None"
+                )
+        else:
+            _check_int("time_limit", self.time_limit, 1, "None or an integer >= 1 (env steps)")
+        _check_int("horizon", self.horizon, 0, "an integer >= 0 (H, the blind-step cap)")
+        _check_int("max_repeat", self.max_repeat, 1, "an integer >= 1 (K)")
+        if not 0.0 < float(self.tol) < 1.0:
+            raise ValueError(f"tol must be in (0, 1); got {self.tol!r}")
+
+    @property
+    def bonus(self) -> float:
+        """``c`` if an unmeasured step pays the intrinsic reward, else 0."""
+        return self.cost if self.cost_model == "bonus" else 0.0
+
+    @property
+    def penalty(self) -> float:
+        """``c`` if a measured step is charged, else 0."""
+        return self.cost if self.cost_model == "penalty" else 0.0
+
+    def with_changes(self, **changes: Any) -> SolverConfig:
+        """A copy with some fields replaced (validated again)."""
+        return SolverConfig(**{**asdict(self), **changes})
