@@ -23,7 +23,7 @@ exactly those transitions as the others' errors fall, so the (IS-weighted) train
 loss can even rise. ``smoke.json`` records both.
 
 Writes ``baselines/results/Pong/<agent>/smoke_cpu/`` (the logs, ``summary.json``,
-``smoke.json``, ``eval.json``); the checkpoint (replay included, ~230 MB) and the
+``smoke.json``, ``eval.json``); the checkpoint (replay included) and the
 untrained weights are deleted afterwards.
 """
 
