@@ -9,6 +9,7 @@ which reports every uncaught exception, ``console.error`` and failed resource lo
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import functools
 import http.server
 import json
@@ -52,6 +53,8 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_build_leaves_the_tree_clean(site: Path) -> None:
     """Generated sources go under the build dir, never into docs/."""
+    if not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
     status = subprocess.run(
         ["git", "status", "--porcelain", "--ignored", "--", "docs"],
         capture_output=True,
@@ -137,19 +140,30 @@ def test_page_examples_run(page: str, capsys: pytest.CaptureFixture[str]) -> Non
 # --- headless chromium over the DevTools pipe ------------------------------------------
 
 
+def _above_four(fd: int) -> int:
+    """``fd`` moved to a descriptor number >= 10 (closing the original)."""
+    moved = fcntl.fcntl(fd, fcntl.F_DUPFD, 10)
+    os.close(fd)
+    return moved
+
+
 class DevTools:
     """A minimal Chrome DevTools Protocol client over ``--remote-debugging-pipe``."""
 
     def __init__(self, chromium: str, profile: Path) -> None:
         to_child_r, self._write = os.pipe()
         self._read, from_child_w = os.pipe()
+        # the child's ends away from 3 and 4, where the shell below puts them
+        to_child_r, from_child_w = (_above_four(fd) for fd in (to_child_r, from_child_w))
 
-        def wire_fds() -> None:  # chromium reads commands on fd 3 and writes on fd 4
-            os.dup2(to_child_r, 3)
-            os.dup2(from_child_w, 4)
-
+        # chromium reads commands on fd 3 and writes on fd 4: bash moves the pipe ends
+        # there and execs it (no preexec_fn, which is unsafe beside threads)
+        wire = f'exec "$0" "$@" 3<&{to_child_r} 4>&{from_child_w} {to_child_r}<&- {from_child_w}>&-'
         self.proc = subprocess.Popen(
             [
+                shutil.which("bash") or "/bin/bash",  # dash takes only one-digit fds
+                "-c",
+                wire,
                 chromium,
                 "--headless",
                 "--no-sandbox",
@@ -165,8 +179,7 @@ class DevTools:
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
-            pass_fds=(3, 4),
-            preexec_fn=wire_fds,
+            pass_fds=(to_child_r, from_child_w),
         )
         os.close(to_child_r)
         os.close(from_child_w)
@@ -204,6 +217,16 @@ class DevTools:
                 result: dict[str, Any] = message["result"]
                 return result
             self.events.append(message)
+
+    def open_tab(self) -> str:
+        """A new tab reporting page, runtime and log events; returns its session id."""
+        target = self.call("Target.createTarget", url="about:blank")["targetId"]
+        session: str = self.call("Target.attachToTarget", targetId=target, flatten=True)[
+            "sessionId"
+        ]
+        for domain in ("Page", "Runtime", "Log"):
+            self.call(f"{domain}.enable", session)
+        return session
 
     def wait_for(self, method: str, timeout: float) -> None:
         deadline = time.monotonic() + timeout
@@ -295,10 +318,7 @@ PAGES = {
 
 def test_pages_render_in_headless_chromium(served: str, browser: DevTools) -> None:
     """Each page loads with no console error, uncaught exception or failed resource."""
-    target = browser.call("Target.createTarget", url="about:blank")["targetId"]
-    session = browser.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
-    for domain in ("Page", "Runtime", "Log"):
-        browser.call(f"{domain}.enable", session)
+    session = browser.open_tab()
     for page, expected in PAGES.items():
         browser.events.clear()
         browser.call("Page.navigate", session, url=f"{served}/{page}")
@@ -321,10 +341,7 @@ def test_pages_render_in_headless_chromium(served: str, browser: DevTools) -> No
 
 def test_search_finds_an_api_object(served: str, browser: DevTools) -> None:
     """The search page loads its index and finds MeasureWrapper, with no console error."""
-    target = browser.call("Target.createTarget", url="about:blank")["targetId"]
-    session = browser.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
-    for domain in ("Page", "Runtime", "Log"):
-        browser.call(f"{domain}.enable", session)
+    session = browser.open_tab()
     browser.events.clear()
     browser.call("Page.navigate", session, url=f"{served}/search.html?q=MeasureWrapper")
     browser.wait_for("Page.loadEventFired", timeout=60)
@@ -340,3 +357,22 @@ def test_search_finds_an_api_object(served: str, browser: DevTools) -> None:
         )["result"]["value"]
     assert found > 0
     assert page_errors(browser.events) == []
+
+
+def test_devtools_reports_page_errors(browser: DevTools, tmp_path: Path) -> None:
+    """The check above can fail: a page with an exception, a console.error and a missing
+    image yields all three."""
+    page = tmp_path / "broken.html"
+    page.write_text(
+        '<html><body><img src="missing.png"><script>console.error("boom");'
+        "undefinedFunction();</script></body></html>"
+    )
+    session = browser.open_tab()
+    browser.events.clear()
+    browser.call("Page.navigate", session, url=page.as_uri())
+    browser.wait_for("Page.loadEventFired", timeout=60)
+    browser.drain(0.3)
+    errors = page_errors(browser.events)
+    assert any("boom" in e for e in errors)
+    assert any("undefinedFunction" in e for e in errors)
+    assert any("missing.png" in e for e in errors)
