@@ -3,9 +3,11 @@
 It implements the plug-in protocol of ``leaderboard/protocol.py`` and needs nothing
 from this repository. Score it with::
 
-    python -m leaderboard.evaluate run --agent examples/lean_agent.py:LeanAgent \\
-        --entry lean-every-2 --interface measure --track cartpole-paper \\
-        --agent-kwargs '{"every": 2}'
+    acnomdp-leaderboard run --agent examples/lean_agent.py:LeanAgent \\
+        --entry lean-every-2 --track cartpole-paper --agent-kwargs '{"every": 2}'
+
+(results under ``./runs/leaderboard/``; the agent runs in the sandbox and sees only what
+the AC-NOMDP gives it.)
 """
 
 from __future__ import annotations

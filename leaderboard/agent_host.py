@@ -29,9 +29,9 @@ import numpy as np
 from leaderboard.channel import (
     MAX_REQUEST_BYTES,
     ChannelError,
+    FrameReader,
     decode_request,
     encode_reply,
-    recv_frame,
     send_frame,
 )
 
@@ -149,9 +149,10 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     sock = socket.socket(fileno=int(args[0]))
     host = _Host(sock)
+    reader = FrameReader(sock)
     while True:
         try:
-            message = decode_request(recv_frame(sock, MAX_REQUEST_BYTES, timeout_s=1e9))
+            message = decode_request(reader.read(MAX_REQUEST_BYTES, timeout_s=1e9))
         except (ChannelError, TimeoutError):
             return 0
         if not host.handle(message):

@@ -13,7 +13,7 @@ Example:
     >>> import socket
     >>> a, b = socket.socketpair()
     >>> send_frame(a, encode_reply({"ok": True, "action": 3}))
-    >>> decode_reply(recv_frame(b, max_bytes=1024, timeout_s=1.0), max_depth=4)
+    >>> decode_reply(FrameReader(b).read(max_bytes=1024, timeout_s=1.0), max_depth=4)
     {'ok': True, 'action': 3}
 """
 
@@ -44,45 +44,95 @@ def send_frame(sock: socket.socket, payload: bytes) -> None:
         raise ChannelError(f"channel closed ({e.strerror or e})") from None
 
 
-def _recv_exact(sock: socket.socket, n: int, deadline: float) -> bytes:
-    buf = bytearray(n)
-    view = memoryview(buf)
-    got = 0
-    while got < n:
+class FrameReader:
+    """Reads frames from a socket through one buffer (a recv may hold several frames).
+
+    Example:
+        >>> a, b = socket.socketpair()
+        >>> send_frame(a, b"one"); send_frame(a, b"two")
+        >>> reader = FrameReader(b)
+        >>> reader.read(max_bytes=16, timeout_s=1.0), reader.read(max_bytes=16, timeout_s=1.0)
+        (b'one', b'two')
+    """
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self._buf = bytearray()
+
+    def _fill(self, deadline: float) -> None:
         left = deadline - time.monotonic()
-        if left <= 0 or not select.select([sock], [], [], left)[0]:
+        if left <= 0:
             raise TimeoutError
+        self.sock.settimeout(left)
         try:
-            k = sock.recv_into(view[got:], n - got)
+            chunk = self.sock.recv(1 << 16)
+        except TimeoutError:
+            raise
         except OSError as e:
             raise ChannelError(f"channel closed ({e.strerror or e})") from None
-        if k == 0:
+        if not chunk:
             raise ChannelError("channel closed")
-        got += k
-    return bytes(buf)
+        self._buf += chunk
+
+    def read(self, max_bytes: int, timeout_s: float) -> bytes:
+        """One frame of at most ``max_bytes`` within ``timeout_s`` seconds.
+
+        Raises:
+            TimeoutError: nothing complete arrived in time.
+            ChannelError: the peer closed, or announced more than ``max_bytes``.
+        """
+        deadline = time.monotonic() + timeout_s
+        buf = self._buf
+        while len(buf) < _LENGTH.size:
+            self._fill(deadline)
+        (length,) = _LENGTH.unpack_from(buf)
+        if length > max_bytes:
+            raise ChannelError(f"reply of {length} bytes exceeds the cap of {max_bytes} bytes")
+        end = _LENGTH.size + length
+        while len(buf) < end:
+            self._fill(deadline)
+        frame = bytes(buf[_LENGTH.size : end])
+        del buf[:end]
+        return frame
 
 
 def recv_frame(sock: socket.socket, max_bytes: int, timeout_s: float) -> bytes:
-    """Receive one frame of at most ``max_bytes`` within ``timeout_s`` seconds.
-
-    Raises:
-        TimeoutError: nothing complete arrived in time.
-        ChannelError: the peer closed, or announced more than ``max_bytes``.
-    """
+    """One frame from ``sock`` (unbuffered convenience; see :class:`FrameReader`)."""
     deadline = time.monotonic() + timeout_s
-    (length,) = _LENGTH.unpack(_recv_exact(sock, _LENGTH.size, deadline))
+    head = _recv_exact(sock, _LENGTH.size, deadline)
+    (length,) = _LENGTH.unpack(head)
     if length > max_bytes:
         raise ChannelError(f"reply of {length} bytes exceeds the cap of {max_bytes} bytes")
     return _recv_exact(sock, length, deadline)
 
 
+def _recv_exact(sock: socket.socket, n: int, deadline: float) -> bytes:
+    buf = bytearray()
+    while len(buf) < n:
+        left = deadline - time.monotonic()
+        if left <= 0 or not select.select([sock], [], [], left)[0]:
+            raise TimeoutError
+        try:
+            chunk = sock.recv(n - len(buf))
+        except OSError as e:
+            raise ChannelError(f"channel closed ({e.strerror or e})") from None
+        if not chunk:
+            raise ChannelError("channel closed")
+        buf += chunk
+    return bytes(buf)
+
+
 def nesting_depth(data: bytes, limit: int) -> int:
     """The bracket nesting depth of JSON text (strings skipped), stopping past ``limit``.
 
+    Returns 0 without scanning when there are at most ``limit`` brackets at all.
+
     Example:
-        >>> nesting_depth(b'[1, [2, "[[["], {"a": [3]}]', limit=10)
+        >>> nesting_depth(b'[1, [2, "[[["], {"a": [3]}]', limit=4)
         3
     """
+    if data.count(b"[") + data.count(b"{") <= limit:  # the common case, at C speed
+        return 0 if limit >= 0 else 1
     depth = deepest = 0
     in_string = escaped = False
     for byte in data:
