@@ -326,3 +326,69 @@ def test_ray_executor_runs_the_same_jobs(track: Track, tmp_path: Path) -> None:
     assert [{k: v for k, v in r.items() if k not in strip} for r in ray_eps] == [
         {k: v for k, v in r.items() if k not in strip} for r in local_eps
     ]
+
+
+def test_track_files_are_validated_naming_the_field(tmp_path: Path) -> None:
+    """Wrong types, non-positive timeouts, non-integer seeds, unknown or missing fields."""
+    base = json.loads((ROOT / "leaderboard" / "tracks" / "cartpole-paper.json").read_text())
+    cases = {
+        "step_timeout_s": ({"step_timeout_s": 0}, "step_timeout_s"),
+        "seeds": ({"seeds": [1, "2"]}, "seeds"),
+        "bool seed": ({"seeds": [True]}, "seeds"),
+        "episodes": ({"episodes_per_seed": 1.5}, "episodes_per_seed"),
+        "failure": ({"failure_score": "low"}, "failure_score"),
+        "limits": ({"limits": {"memory_mb": -1}}, "limits.memory_mb"),
+        "unknown limit": ({"limits": {"gpu": 1}}, "limits"),
+        "name": ({"name": "../x"}, "name"),
+        "unknown": ({"colour": "red"}, "unknown field(s) ['colour']"),
+    }
+    for label, (change, needle) in cases.items():
+        path = tmp_path / f"{label.replace(' ', '_')}.json"
+        path.write_text(json.dumps({**base, **change}))
+        with pytest.raises(ValueError) as info:
+            load_track(str(path))
+        assert needle in str(info.value), (label, str(info.value))
+    missing = {k: v for k, v in base.items() if k != "failure_score"}
+    (tmp_path / "missing.json").write_text(json.dumps(missing))
+    with pytest.raises(ValueError, match=r"missing field\(s\) \['failure_score'\]"):
+        load_track(str(tmp_path / "missing.json"))
+
+
+@needs_sandbox
+def test_no_sandbox_is_labelled_unofficial(track: Track, tmp_path: Path) -> None:
+    """--no-sandbox runs, says so in the header, and the board labels the entry."""
+    job = Job("bare", f"{LEAN}:LeanAgent", sandbox=False)
+    header = read_results(run_job(job, replace(track, seeds=[1]), tmp_path).path).header
+    assert header["sandbox"] == "none" and header["seed_mode"] == "secret"
+    text = build([replace(track, seeds=[1])], tmp_path, tmp_path / "out")
+    assert "bare \\(unofficial: no sandbox\\)" in text
+
+
+def test_run_refuses_without_a_sandbox(
+    track: Track, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Where no sandbox can start, run refuses, says how to get one, and writes nothing."""
+    import leaderboard.runner as runner
+
+    monkeypatch.setattr(runner, "sandbox_problem", lambda: "bubblewrap (bwrap) was not found")
+    with pytest.raises(RuntimeError, match="bwrap"):
+        run_job(Job("x", f"{LEAN}:LeanAgent"), track, tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+@needs_sandbox
+def test_cli_exit_codes_and_nothing_left_behind(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A typo in --agent writes no result file; failed episodes and unknown entries exit
+    non-zero; the interface comes from the agent class."""
+    common = ["--results-dir", str(tmp_path / "r"), "--out-dir", str(tmp_path / "o")]
+    assert main(["run", "--agent", f"{LEAN}:NoSuchAgent", "--entry", "typo", *common]) == 1
+    assert not (tmp_path / "r" / "cartpole-paper" / "typo.jsonl").exists()
+    assert "could not be loaded" in capsys.readouterr().err
+    assert main(["run", "--agent", f"{AGENTS}:CrashAgent", "--entry", "crash", *common]) == 1
+    assert "10 failed episode(s)" in capsys.readouterr().err  # every 2nd of 20 crashes
+    with pytest.raises(SystemExit):
+        main(["reference", "--only", "dmsoa-sed0", *common])
+    with pytest.raises(SystemExit):
+        main(["run", "--agent", f"{LEAN}:LeanAgent", "--entry", "../x", *common])
