@@ -1,13 +1,14 @@
 """Publish a training run's state compactly: weights, optimiser, counters, RNG, logs.
 
     python scripts/pong_publish.py runs/pong/dmsoa_lean_seed0 \\
-        baselines/results/Pong/dmsoa/lean_seed0 --env ACNOMDP-Pong-v0 --agent dmsoa --config lean
+        baselines/results/Pong/dmsoa/lean_seed0
 
 Reads the run's ``checkpoint.pt`` (the last full checkpoint: replay included) and writes
 ``<dest>/checkpoint_compact.pt`` -- the same state without the replay, its Adam moments
-as bfloat16 (``Trainer.save_checkpoint(replay=False)``) -- and copies the run's logs
-(``episodes.jsonl``, ``train.jsonl``, ``validation.jsonl``; the lines up to the
-checkpoint). A later session continues with::
+as bfloat16 (``Trainer.save_checkpoint(replay=False)``) -- with copies of the run's logs
+(``episodes.jsonl``, ``train.jsonl``, ``validation.jsonl``, trimmed to the checkpoint)
+and its best-validated ``best.pt``. The run folder is only read (the run may still be
+going). A later session continues with::
 
     python -m baselines.train --env ACNOMDP-Pong-v0 --agent dmsoa --config lean \\
         --out-dir runs/pong/dmsoa_lean_seed0 \\
@@ -31,26 +32,38 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 
-def publish(run_dir: Path, dest: Path, env: str, agent: str, config: str) -> dict[str, object]:
-    """Write the compact checkpoint and the logs; return what was written."""
+def publish(run_dir: Path, dest: Path) -> dict[str, object]:
+    """Write the compact checkpoint and the logs; return what was written.
+
+    The run's settings are read from its checkpoint.
+    """
     import dataclasses
 
-    from baselines.configs import get_config
+    from baselines.config import DQNConfig, RunConfig, from_dict
     from baselines.train import Trainer
 
-    run, dqn = get_config(env, agent, config)  # type: ignore[arg-type]
-    run = dataclasses.replace(run, out_dir=str(run_dir), progress=False)
-    trainer = Trainer(run, dqn)
-    if not trainer.load_checkpoint():  # also trims the logs to the checkpoint
+    source = run_dir / "checkpoint.pt"
+    if not source.exists():
         raise SystemExit(f"no checkpoint.pt in {run_dir}")
+    if dest.resolve() == run_dir.resolve():
+        raise SystemExit("dest must differ from the run folder")
     dest.mkdir(parents=True, exist_ok=True)
+    names = ("episodes.jsonl", "train.jsonl", "validation.jsonl")
+    for name in (*names, "best.pt"):
+        (dest / name).unlink(missing_ok=True)  # fresh copies below
+    import torch
+
+    saved = torch.load(source, mmap=True, weights_only=False)  # the configs (lazily)
+    run = dataclasses.replace(from_dict(RunConfig, saved["run"]), out_dir=str(dest), progress=False)
+    dqn = from_dict(DQNConfig, saved["dqn"])
+    del saved
+    trainer = Trainer(run, dqn)
+    # the trainer lives in dest: loading copies the run's logs there and trims the
+    # copies to the checkpoint (the run's own files are never touched: it may be live)
+    trainer.load_checkpoint(source)
     path = dest / "checkpoint_compact.pt"
     trainer.save_checkpoint(path, replay=False)
-    copied = []
-    for name in ("episodes.jsonl", "train.jsonl", "validation.jsonl"):
-        if (run_dir / name).exists():
-            (dest / name).write_bytes((run_dir / name).read_bytes())
-            copied.append(name)
+    copied = [name for name in (*names, "best.pt") if (dest / name).exists()]
     return {
         "checkpoint": str(path),
         "bytes": path.stat().st_size,
@@ -66,11 +79,8 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0], allow_abbrev=False)
     parser.add_argument("run_dir", type=Path, help="the run's output folder (checkpoint.pt)")
     parser.add_argument("dest", type=Path, help="the folder to publish into")
-    parser.add_argument("--env", default="ACNOMDP-Pong-v0", help="(default: ACNOMDP-Pong-v0)")
-    parser.add_argument("--agent", choices=["dmsoa", "osmboa"], required=True)
-    parser.add_argument("--config", default="lean", help="the config variant (default: lean)")
     args = parser.parse_args(argv)
-    print(json.dumps(publish(args.run_dir, args.dest, args.env, args.agent, args.config)))
+    print(json.dumps(publish(args.run_dir, args.dest)))
 
 
 if __name__ == "__main__":

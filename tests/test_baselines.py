@@ -492,11 +492,11 @@ def test_task_success_rules() -> None:
     assert success(lander, env.get_wrapper_attr("ground_truth")) is False
 
 
-def _pong_smoke_module() -> Any:
+def _pong_smoke_module(name: str = "pong_smoke") -> Any:
     import importlib.util
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "pong_smoke.py"
-    spec = importlib.util.spec_from_file_location("pong_smoke", path)
+    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -645,3 +645,22 @@ def test_cli_help_documents_every_flag_and_refuses_prefixes(
         parse_args(["--help"])
     text = capsys.readouterr().out
     assert "A bare run (no flags) trains DMSOA on ACNOMDP-CartPole-v0 for 500,000 env" in text
+
+
+def test_publish_leaves_a_live_run_alone_and_resumes(tmp_path: Path) -> None:
+    publish = _pong_smoke_module("pong_publish").publish
+    progress = _pong_smoke_module("pong_progress")
+    kw = {"total_env_steps": 600, "checkpoint_interval": 150, "validation_interval": 200}
+    run_dir = tmp_path / "run"
+    _tiny("dmsoa", run_dir, run_kw={**kw, "validation_episodes": 1}).train(stop_at=500)
+    before = {p.name: p.read_bytes() for p in run_dir.iterdir()}
+    out = publish(run_dir, tmp_path / "pub")
+    assert {p.name: p.read_bytes() for p in run_dir.iterdir()} == before  # untouched
+    assert out["logs"] == ["episodes.jsonl", "train.jsonl", "validation.jsonl", "best.pt"]
+    n = len((tmp_path / "pub" / "episodes.jsonl").read_text().splitlines())
+    assert n == out["episodes"] <= len(before["episodes.jsonl"].splitlines())
+    later = _tiny("dmsoa", tmp_path / "later", run_kw={**kw, "validation_episodes": 1})
+    summary = later.train(resume=tmp_path / "pub" / "checkpoint_compact.pt")
+    assert summary["env_steps"] >= 600
+    status = progress.status(tmp_path / "later")
+    assert status["episodes"] == summary["episodes"] and status["validation"]
