@@ -41,6 +41,9 @@ myst_heading_anchors = 3
 suppress_warnings = ["myst.header"]
 
 autodoc_default_options = {"member-order": "bysource"}
+# API objects stay out of the table of contents (the module sections are in it): with
+# them every page's navigation copies every object, and the build takes ~1.5x as long.
+toc_object_entries = False
 autodoc_typehints = "description"
 autodoc_class_signature = "separated"
 napoleon_google_docstring = True
