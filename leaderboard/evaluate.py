@@ -25,6 +25,7 @@ import signal
 import sys
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
+from importlib import resources
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -54,6 +55,17 @@ def scratch_dir() -> Path:
     return Path.cwd() / "runs" / "leaderboard"
 
 
+def shipped_file(name: str) -> str:
+    """The installed path of a file the package ships, named ``package/relative/path``
+    (``baselines/results/CartPole/dmsoa/seed0/best.pt``): found through
+    ``importlib.resources``, so it works from a checkout and from an installed wheel."""
+    package, _, relative = name.partition("/")
+    path = Path(str(resources.files(package).joinpath(relative)))
+    if not path.is_file():
+        raise FileNotFoundError(f"{name} is not installed with package {package!r} ({path})")
+    return str(path)
+
+
 def reference_entries() -> list[dict[str, Any]]:
     """The shipped reference entries (``reference_entries.json``)."""
     entries: list[dict[str, Any]] = json.loads(ENTRIES_FILE.read_text())
@@ -70,7 +82,7 @@ def reference_jobs(track: Track, seeds: str = "replay", key_file: str | None = N
     for e in reference_entries():
         if track.name not in e.get("tracks", [track.name]):
             continue
-        weights = e.get("weights")
+        weights = shipped_file(e["weights"]) if e.get("weights") else None
         published = result_path(RESULTS_DIR, track, e["entry"])
         if seeds == "replay" and published.is_file():
             plan = SeedPlan("replay", replay_file=str(published))
@@ -82,7 +94,7 @@ def reference_jobs(track: Track, seeds: str = "replay", key_file: str | None = N
                 agent=e["agent"],
                 interface=e.get("interface", "measure"),
                 action_encoding=e.get("action_encoding", "flat"),
-                weights=str(HERE.parent / weights) if weights else None,
+                weights=weights,
                 agent_kwargs=e.get("agent_kwargs", {}),
                 seeds=plan,
             )

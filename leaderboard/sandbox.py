@@ -186,11 +186,17 @@ def sandbox_command(
     for scratch_dir in ("/dev/shm", "/tmp"):
         cmd += ["--perms", "1777", "--size", scratch, "--tmpfs", scratch_dir]
     wanted = sorted({p.resolve() for p in [*expose, cwd] if p.exists()})
-    for path in wanted:  # what lived under /tmp comes back, read-only
-        if path == Path("/tmp") or Path("/tmp") in path.parents:
-            cmd += ["--ro-bind", str(path), str(path)]
+    under_tmp = [p for p in wanted if p == Path("/tmp") or Path("/tmp") in p.parents]
+    made: set[Path] = set()
+    for path in under_tmp:  # what lived under /tmp comes back, read-only, ...
+        for parent in reversed(path.parents):  # ... below parents anyone may enter
+            if Path("/tmp") in parent.parents and parent not in made:
+                made.add(parent)
+                cmd += ["--perms", "0755", "--dir", str(parent)]
+        cmd += ["--ro-bind", str(path), str(path)]
     if root:  # directories uid 65534 cannot enter: an empty one, with the needed parts
-        for ancestor, children in sorted(_inaccessible_ancestors(wanted).items()):
+        elsewhere = [p for p in wanted if p not in under_tmp]
+        for ancestor, children in sorted(_inaccessible_ancestors(elsewhere).items()):
             cmd += ["--perms", "0755", "--tmpfs", str(ancestor)]
             for child in sorted(children):
                 cmd += ["--ro-bind", str(child), str(child)]

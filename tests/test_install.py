@@ -1,0 +1,77 @@
+"""The package works once installed: a built wheel, installed non-editable into a fresh
+venv, runs the README's main job from another directory and reproduces every published
+episode."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+from tests.sandbox_marks import needs_sandbox
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@needs_sandbox
+def test_wheel_runs_the_main_job_from_anywhere(tmp_path: Path) -> None:
+    """pip wheel, a non-editable install, `acnomdp-leaderboard reference` from a temp dir."""
+    # Build from a copy: an in-tree build would leave build/ and *.egg-info in the checkout.
+    source = tmp_path / "source"
+    shutil.copytree(
+        ROOT,
+        source,
+        ignore=shutil.ignore_patterns(
+            ".git", ".venv", "runs", "build", "dist", "*.egg-info", "__pycache__", ".*_cache"
+        ),
+    )
+    dist = tmp_path / "dist"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(dist), str(source)],
+        check=True,
+        timeout=600,
+    )
+    (wheel,) = dist.glob("acnomdp_envs-*.whl")
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
+    site = Path(
+        subprocess.run(
+            [
+                str(venv / "bin" / "python"),
+                "-c",
+                "import sysconfig; print(sysconfig.get_path('purelib'))",
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    )
+    # The dependencies come from this test's environment, appended after the new venv's
+    # own site-packages (a .pth path line is not a site dir: the checkout's editable
+    # finder is not loaded), so the package itself is imported from the wheel.
+    (site / "deps.pth").write_text(sysconfig.get_path("purelib") + "\n")
+    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "-q", "--no-deps", str(wheel)]
+    subprocess.run(pip, check=True, timeout=300)
+    work = tmp_path / "work"
+    work.mkdir()
+    where = subprocess.run(
+        [str(venv / "bin" / "python"), "-c", "import leaderboard; print(leaderboard.__file__)"],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert str(site) in where and str(ROOT) not in where
+    done = subprocess.run(
+        [str(venv / "bin" / "acnomdp-leaderboard"), "reference"],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "reproduced: 280/280 episodes identical" in done.stdout
+    assert (work / "runs" / "leaderboard" / "reference" / "LEADERBOARD.md").is_file()
+    assert not any(Path(site).glob("leaderboard/results/*/*.lock"))
