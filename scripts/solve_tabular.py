@@ -19,8 +19,11 @@ import json
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+import numpy as np
+
 import acnomdp_envs  # noqa: F401  (registers the ids)
-from acnomdp_envs.tabular import TABULAR_TASKS, reference_values
+from acnomdp_envs.tabular import TABULAR_TASKS, OracleAgent, reference_values
 
 COLUMNS = (
     "task",
@@ -64,6 +67,41 @@ def row(task: str, ref: dict[str, Any]) -> list[str]:
     ]
 
 
+def rollouts(
+    env_id: str, kwargs: dict[str, Any], interface: str, horizon: int, episodes: int
+) -> dict[str, float]:
+    """The oracle's mean costed return over seeded episodes (seeds 0..episodes-1)."""
+    env = gym.make(env_id, interface=interface, **kwargs)
+    agent = OracleAgent(
+        env.observation_space,
+        env.action_space,
+        env_id=env_id,
+        env_kwargs=kwargs,
+        interface=interface,
+        horizon=horizon,
+    )
+    returns, measured, steps = [], 0, 0
+    for seed in range(episodes):
+        obs, info = env.reset(seed=seed)
+        agent.reset(seed)
+        done, total = False, 0.0
+        while not done:
+            obs, reward, term, trunc, info = env.step(agent.act(obs))
+            agent.observe(reward, term, trunc, info)
+            total += float(reward)
+            done = term or trunc
+        truth = env.get_wrapper_attr("ground_truth")
+        measured, steps = measured + truth.measurements, steps + truth.env_steps
+        returns.append(total)
+    r = np.array(returns)
+    return {
+        "mean": float(r.mean()),
+        "se": float(r.std(ddof=1) / np.sqrt(r.size)),
+        "measurement_rate": measured / steps,
+        "episodes": episodes,
+    }
+
+
 def main(argv: list[str] | None = None) -> None:
     names = [t.name for t in TABULAR_TASKS]
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -75,6 +113,12 @@ def main(argv: list[str] | None = None) -> None:
     )
     p.add_argument("--horizon", nargs="+", type=int, default=None)
     p.add_argument("--time-limit", nargs="+", type=int, default=None)
+    p.add_argument(
+        "--rollouts",
+        type=int,
+        default=0,
+        help="also play the oracle for this many seeded episodes per interface",
+    )
     p.add_argument("--out", type=Path, default=Path("runs/tabular/solve.jsonl"))
     p.add_argument("--fresh", action="store_true", help="ignore settings already in --out")
     args = p.parse_args(argv)
@@ -100,6 +144,19 @@ def main(argv: list[str] | None = None) -> None:
                 continue
             ref = reference_values(task.env_id, horizon=horizon, **kwargs)
             print(" | ".join(row(name, ref)), flush=True)
+            if args.rollouts:
+                ref["rollouts"] = {
+                    i: rollouts(task.env_id, kwargs, i, horizon, args.rollouts)
+                    for i in ("measure", "macro")
+                }
+                for i, r in ref["rollouts"].items():
+                    exact = ref["measure" if i == "measure" else "macro"]["expected_return"]
+                    print(
+                        f"  {i}: oracle {r['mean']:.4f} +- {r['se']:.4f} over "
+                        f"{r['episodes']} episodes (exact {exact:.4f}), "
+                        f"measurement rate {r['measurement_rate']:.3f}",
+                        flush=True,
+                    )
             with args.out.open("a") as f:
                 f.write(json.dumps({"key": key, "task": name, **ref}) + "\n")
 

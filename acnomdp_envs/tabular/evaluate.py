@@ -73,35 +73,35 @@ def _evaluate_measure(
     w = np.zeros(N + 1)
     w[:S] = mdp.initial
     out = {"value": 0.0, "return": 0.0, "env_steps": 0.0, "measurements": 0.0, "goal": 0.0}
-    rows = np.arange(N)
     for t in range(T):
-        live = w[:N] > 0
-        if not live.any() or (cfg.time_limit is None and w[:N] @ mass < MIN_LIVE_MASS):
+        # A deterministic policy keeps few nodes in play: work on those only.
+        live = np.flatnonzero(w[:N] > 0)
+        if live.size == 0 or (cfg.time_limit is None and w[live] @ mass[live] < MIN_LIVE_MASS):
             break
-        act = policy.action[0 if policy.stationary else t].astype(np.int64)
+        wl = w[live]
+        act = policy.action[0 if policy.stationary else t, live].astype(np.int64)
         ctrl, meas = act % A, act >= A
         last = cfg.time_limit is not None and t == T - 1
         blind = pay_last if last else pay_blind
-        pay = np.where(meas, pay_meas[rows, ctrl], blind[rows, ctrl])
-        wn = w[:N]
-        out["value"] += g**t * float(wn @ pay)
-        out["return"] += float(wn @ pay)
-        out["env_steps"] += float(wn @ mass)
-        out["measurements"] += float(wn[meas] @ mass[meas])
-        out["goal"] += float(wn @ goal[rows, ctrl])
+        pay = np.where(meas, pay_meas[live, ctrl], blind[live, ctrl])
+        out["value"] += g**t * float(wl @ pay)
+        out["return"] += float(wl @ pay)
+        out["env_steps"] += float(wl @ mass[live])
+        out["measurements"] += float(wl[meas] @ mass[live[meas]])
+        out["goal"] += float(wl @ goal[live, ctrl])
         if last:
             break
         nxt = np.zeros(N + 1)
-        q = np.zeros(S)
         for a in range(A):
-            sel = meas & (ctrl == a) & live
+            sel = meas & (ctrl == a)
             if sel.any():
-                q += (wn[sel] @ bel[sel]) @ alive[a]
-        blind_nodes = np.flatnonzero(~meas & live)
-        if blind_nodes.size:
-            kids = tree.child[blind_nodes, ctrl[blind_nodes]]  # (n, C)
-            np.add.at(nxt, kids.ravel(), np.repeat(wn[blind_nodes], kids.shape[1]))
-        nxt[:S] += q
+                nxt[:S] += (wl[sel] @ bel[live[sel]]) @ alive[a]
+        blind_nodes = ~meas
+        if blind_nodes.any():
+            kids = tree.child[live[blind_nodes], ctrl[blind_nodes]]  # (n, C)
+            nxt += np.bincount(
+                kids.ravel(), np.repeat(wl[blind_nodes], kids.shape[1]), minlength=N + 1
+            )
         nxt[N] = 0.0
         w = nxt
     return _finish(out)
