@@ -315,42 +315,61 @@ def _raster_key(summary: EntrySummary) -> str:
     return f'<p class="key">{cells}(one row per episode, all {len(summary.rasters)})</p>'
 
 
+def palette(n: int) -> list[str]:
+    """``n`` distinct colours (evenly spaced hues, alternating lightness): no colour
+    repeats however many entries a track has.
+
+    Example:
+        >>> len(set(palette(25)))
+        25
+    """
+    return [f"hsl({round(360 * i / max(n, 1))}, 70%, {38 if i % 2 else 50}%)" for i in range(n)]
+
+
 def _svg_profile(summaries: list[EntrySummary]) -> str:
-    values = [s.costed for s in summaries if len(s.costed)]
-    if not values:
+    """Performance profiles, one line per entry, with a legend beside the plot (one row
+    per entry, so it never overlaps the curves and grows with the number of entries)."""
+    shown = [s for s in summaries if len(s.costed)]
+    if not shown:
         return ""
-    all_scores = np.concatenate(values)
+    all_scores = np.concatenate([s.costed for s in shown])
     taus = np.linspace(all_scores.min(), all_scores.max(), 50)
-    width, height, pad = 640, 220, 40
+    plot_w, plot_h, pad, legend_w, row = 520, 220, 40, 260, 14
+    width = plot_w + legend_w
+    height = max(plot_h, 24 + row * len(shown)) + 30
     span = (taus[-1] - taus[0]) or 1.0
-    palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
+    colours = palette(len(shown))
+    dashes = ["", "6,3", "2,2"]
     parts = [
-        f'<svg class="plot" width="{width}" height="{height + 30}" role="img" '
+        f'<svg class="plot" width="{width}" height="{height}" role="img" '
         'aria-label="performance profile">',
         '<text x="4" y="14" font-size="13">Performance profile: fraction of episodes with '
         "costed return &gt; tau</text>",
     ]
-    for i, s in enumerate(x for x in summaries if len(x.costed)):
+    for i, s in enumerate(shown):
         profile = performance_profile(s.costed, taus)
         points = " ".join(
-            f"{pad + (t - taus[0]) / span * (width - 2 * pad):.1f},"
-            f"{20 + (1 - p) * (height - 20):.1f}"
+            f"{pad + (t - taus[0]) / span * (plot_w - 2 * pad):.1f},"
+            f"{20 + (1 - p) * (plot_h - 20):.1f}"
             for t, p in zip(taus, profile, strict=True)
         )
-        colour = palette[i % len(palette)]
+        colour, dash = colours[i], dashes[(i // 2) % len(dashes)]
+        style = f' stroke-dasharray="{dash}"' if dash else ""
+        y = 30 + row * i
         parts += [
-            f'<polyline fill="none" stroke="{colour}" stroke-width="2" points="{points}"/>',
-            f'<text x="{width - 150}" y="{30 + 14 * i}" font-size="11" fill="{colour}">'
-            f"{html.escape(s.entry)}</text>",
+            f'<polyline fill="none" stroke="{colour}" stroke-width="2"{style} points="{points}"/>',
+            f'<line x1="{plot_w + 4}" x2="{plot_w + 28}" y1="{y - 4}" y2="{y - 4}" '
+            f'stroke="{colour}" stroke-width="2"{style}/>',
+            f'<text x="{plot_w + 34}" y="{y}" font-size="11">{html.escape(entry_name(s))}</text>',
         ]
     parts += [
-        f'<line x1="{pad}" x2="{width - pad}" y1="{height}" y2="{height}" stroke="#888"/>',
-        f'<line x1="{pad}" x2="{pad}" y1="20" y2="{height}" stroke="#888"/>',
-        f'<text x="{pad}" y="{height + 14}" font-size="11">{taus[0]:.1f}</text>',
-        f'<text x="{width - pad - 30}" y="{height + 14}" font-size="11">{taus[-1]:.1f}</text>',
-        f'<text x="{width / 2 - 60}" y="{height + 26}" font-size="11">tau (costed return)</text>',
+        f'<line x1="{pad}" x2="{plot_w - pad}" y1="{plot_h}" y2="{plot_h}" stroke="#888"/>',
+        f'<line x1="{pad}" x2="{pad}" y1="20" y2="{plot_h}" stroke="#888"/>',
+        f'<text x="{pad}" y="{plot_h + 14}" font-size="11">{taus[0]:.1f}</text>',
+        f'<text x="{plot_w - pad - 30}" y="{plot_h + 14}" font-size="11">{taus[-1]:.1f}</text>',
+        f'<text x="{plot_w / 2 - 60}" y="{plot_h + 26}" font-size="11">tau (costed return)</text>',
         '<text x="4" y="28" font-size="11">1.0</text>',
-        f'<text x="4" y="{height}" font-size="11">0.0</text>',
+        f'<text x="4" y="{plot_h}" font-size="11">0.0</text>',
         "</svg>",
     ]
     return "\n".join(parts)
