@@ -159,3 +159,5 @@ def test_bad_inputs_name_the_parameter() -> None:
         reference_values("ACNOMDP-TrapChain-v0", time_limit=None)
     with pytest.raises(ValueError, match="env must be tabular"):
         reference_values("ACNOMDP-CartPole-v0")
+    with pytest.raises(ValueError, match="sticky_actions"):
+        reference_values("ACNOMDP-TrapChain-v0", sticky_actions=0.25)

@@ -64,6 +64,12 @@ def solver_config(
         mdp = tables_from_env(env.unwrapped)
     finally:
         env.close()
+    sticky = float(getattr(config, "sticky_actions", 0.0))
+    if sticky:
+        raise ValueError(
+            f"sticky_actions must be 0 for the exact solver (it models the tables' own "
+            f"dynamics only); got {sticky!r}"
+        )
     task_h, task_g = _task_defaults(env_id)
     cfg = SolverConfig(
         cost=config.cost,
