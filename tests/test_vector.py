@@ -590,6 +590,19 @@ def test_generic_layer_over_a_sync_env_equals_the_single_envs(sticky: float) -> 
     assert _compare_with_singles(envs, singles, seed=2, steps=120, k_max=3) > 0
 
 
+def test_sticky_box_controls_over_a_sync_env_equal_the_single_envs() -> None:
+    """Sticky Box controls (Pendulum): the vector layer repeats whole control rows as the
+    single env repeats its control array (applied controls in the truth included)."""
+    raw = gym.make_vec("Pendulum-v1", num_envs=2, vectorization_mode="sync")
+    envs = ACNOMDPVectorWrapper(raw, cost=-1.0, sticky_actions=0.5)
+    singles = [
+        MeasureWrapper(gym.make("Pendulum-v1"), cost=-1.0, sticky_actions=0.5) for _ in range(2)
+    ]
+    assert _compare_with_singles(envs, singles, seed=4, steps=210, k_max=3) > 0
+    truth = ground_truths(envs)[0]
+    assert truth.sticky_repeats > 0 and isinstance(truth.step_control[0], tuple)
+
+
 def test_bad_vector_configuration_names_the_parameter() -> None:
     """Entry-point errors: a task without a batch, unknown Atari protocol fields, costs."""
     from acnomdp_envs.vector import make_acnomdp_vector
