@@ -7,7 +7,6 @@ pages, the API reference and the track table are generated at build time by
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -48,13 +47,6 @@ autodoc_typehints = "description"
 autodoc_class_signature = "separated"
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
-# Import the optional extras only when installed; their pages say which extra they need.
-autodoc_mock_imports = [
-    name
-    for name in ("torch", "pettingzoo", "ale_py", "ray")
-    if importlib.util.find_spec(name) is None
-]
-
 html_theme = "furo"
 html_title = f"acnomdp-envs {release}"
 html_static_path = ["_static"]

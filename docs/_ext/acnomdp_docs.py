@@ -214,6 +214,27 @@ def environments_index() -> str:
     return "\n".join(lines) + "\n"
 
 
+def _missing_dependency(module: str) -> str | None:
+    """``None`` if ``module`` imports, else the name of the module it lacks."""
+    try:
+        importlib.import_module(module)
+    except ModuleNotFoundError as e:
+        return e.name or str(e)
+    return None
+
+
+def _not_built(module: str, missing: str) -> list[str]:
+    return [
+        f"This build has no `{missing}`, which `{module}` imports: install the extra that "
+        "provides it (`pip install -e .[all]` installs every one) to document it here.",
+        "",
+    ]
+
+
+def _automodule(module: str, *options: str) -> list[str]:
+    return ["```{eval-rst}", f".. automodule:: {module}", *options, "```", ""]
+
+
 def _submodules(package: str) -> list[str]:
     module = importlib.import_module(package)
     return sorted(
@@ -225,7 +246,7 @@ def _submodules(package: str) -> list[str]:
 
 def _already_documented(package: str) -> list[str]:
     """Names in ``package.__all__`` that an earlier public-API page documents already."""
-    earlier = PUBLIC_API[: PUBLIC_API.index(package)]
+    earlier = [m for m in PUBLIC_API[: PUBLIC_API.index(package)] if not _missing_dependency(m)]
     seen = {
         id(getattr(mod, name))
         for mod in map(importlib.import_module, earlier)
@@ -236,43 +257,32 @@ def _already_documented(package: str) -> list[str]:
 
 
 def api_page(package: str) -> str:
-    """One API page: the package's ``__all__``, or each of its submodules."""
+    """One API page: the package's ``__all__``, or each of its submodules.
+
+    A module whose optional dependency is not installed gets a note instead of its
+    reference, so the site builds from the ``docs`` extra alone.
+    """
     lines = [f"# `{package}`", ""]
+    if missing := _missing_dependency(package):
+        return "\n".join(lines + _not_built(package, missing))
     if package in PUBLIC_API:
-        lines += ["```{eval-rst}", f".. automodule:: {package}", "   :members:"]
+        options = ["   :members:"]
         if excluded := _already_documented(package):
-            lines.append(f"   :exclude-members: {', '.join(excluded)}")
-        lines += ["```", ""]
+            options.append(f"   :exclude-members: {', '.join(excluded)}")
+        lines += _automodule(package, *options)
         if excluded:
-            lines += [
-                f"Also exported here, documented with `{PUBLIC_API[0]}`: "
-                + ", ".join(f"`{n}`" for n in excluded)
-                + ".",
-                "",
-            ]
-        if package == "acnomdp_envs":
-            for extra in EXTRA_MODULES:
-                lines += [
-                    f"## `{extra}`",
-                    "",
-                    "```{eval-rst}",
-                    f".. automodule:: {extra}",
-                    "   :members:",
-                    "```",
-                    "",
-                ]
+            names = ", ".join(f"`{n}`" for n in excluded)
+            lines += [f"Also exported here, documented with `{PUBLIC_API[0]}`: {names}.", ""]
+        modules = list(EXTRA_MODULES) if package == "acnomdp_envs" else []
     else:
-        lines += ["```{eval-rst}", f".. automodule:: {package}", "```", ""]
-        for module in _submodules(package):
-            lines += [
-                f"## `{module}`",
-                "",
-                "```{eval-rst}",
-                f".. automodule:: {module}",
-                "   :members:",
-                "```",
-                "",
-            ]
+        lines += _automodule(package)
+        modules = _submodules(package)
+    for module in modules:
+        lines += [f"## `{module}`", ""]
+        if missing := _missing_dependency(module):
+            lines += _not_built(module, missing)
+        else:
+            lines += _automodule(module, "   :members:")
     return "\n".join(lines)
 
 
