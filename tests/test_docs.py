@@ -12,6 +12,7 @@ import contextlib
 import fcntl
 import functools
 import http.server
+import importlib.util
 import json
 import os
 import re
@@ -87,8 +88,9 @@ def test_api_reference_covers_the_packages(site: Path) -> None:
         "acnomdp_envs": ["acnomdp_envs.MeasureWrapper", "acnomdp_envs.EpisodeGroundTruth"],
         "acnomdp_envs.vector": ["acnomdp_envs.vector.ACNOMDPVectorWrapper"],
         "leaderboard": ["leaderboard.tracks.Track", "leaderboard.protocol.build_agent"],
-        "baselines": ["baselines.dmsoa.DMSOA", "baselines.osmboa.OSMBOA"],
     }
+    if importlib.util.find_spec("torch") is not None:  # else the page says what to install
+        expected["baselines"] = ["baselines.dmsoa.DMSOA", "baselines.osmboa.OSMBOA"]
     for page, ids in expected.items():
         text = (site / "api" / f"{page}.html").read_text()
         for object_id in ids:
