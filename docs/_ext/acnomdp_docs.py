@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import html
 import importlib
+import importlib.util
 import json
 import pkgutil
 import shutil
@@ -65,6 +66,16 @@ def _space(space: Any) -> str:
     return str(space)
 
 
+def _extra_installed(extra: str | None) -> bool:
+    """Whether the base env of a task that needs ``extra`` can be made here."""
+    module = {"box2d": "Box2D", "atari": "ale_py"}.get(extra or "")
+    return extra is None or (module is not None and importlib.util.find_spec(module) is not None)
+
+
+def _install(extra: str | None) -> str:
+    return f"`pip install 'acnomdp-envs[{extra}]'`" if extra else "none"
+
+
 def _spaces(env_id: str) -> list[str]:
     """The action and observation spaces of both interfaces (classic tasks only)."""
     import gymnasium as gym
@@ -110,7 +121,7 @@ def env_page(name: str) -> str:
         f"| random r/step | {random_reward(task.name, derived) or 'not measured'} |",
         f"| time limit | {task.time_limit or 'none: the base env ends the episode'}"
         f"{' env steps' if task.time_limit else ''} |",
-        f"| extra to install | {f'`pip install acnomdp-envs[{task.extra}]`' if task.extra else 'none'} |",  # noqa: E501
+        f"| extra to install | {_install(task.extra)} |",
         f"| `gym.make_vec` default | "
         f"{'batched `vector_entry_point`' if has_batched_implementation(task) else 'sync'} |",
         f"| entry point | `{spec.entry_point}` |",
@@ -139,7 +150,7 @@ def env_page(name: str) -> str:
     else:
         lines.append(f"The defaults of `{task.base_id}` (override with `base_kwargs={{...}}`).")
     lines += ["", "## Spaces", ""]
-    if task.extra is None:
+    if task.extra != "atari" and _extra_installed(task.extra):
         lines += _spaces(task.env_id)
     elif task.extra == "atari":
         lines.append(
