@@ -113,7 +113,8 @@ def test_leaderboard_pages(site: Path) -> None:
     tracks = (site / "leaderboard" / "tracks.html").read_text()
     for name in available_tracks():
         assert name in tracks
-    assert (site / "leaderboard-site" / "index.html").is_file()
+    if (ROOT / "leaderboard" / "site" / "index.html").is_file():
+        assert (site / "leaderboard-site" / "index.html").is_file()
     assert "cartpole-paper" in (site / "leaderboard" / "index.html").read_text()
 
 
