@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     header = (
         f"{'episode':>7} {'paid':>8} {'costed':>8} {'true ext':>8} {'withheld':>8}"
-        f" {'steps':>6} {'measured':>8}  unmeasured:measured"
+        f" {'steps':>6} {'measured':>8}  measured:unmeasured"
     )
     print(header)
     for r in rows:
