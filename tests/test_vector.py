@@ -263,6 +263,30 @@ def test_batched_cartpole_sub_envs_equal_single_envs(kwargs: dict[str, Any]) -> 
     assert _compare_with_singles(envs, singles, seed=11, steps=80, k_max=k_max) > 0
 
 
+@settings(FAST, max_examples=12)
+@given(
+    interface=st.sampled_from(INTERFACES),
+    sticky=st.one_of(st.just(0.0), st.floats(0.0, 0.95)),
+    reward_mode=st.sampled_from(REWARD_MODES),
+    time_limit=st.one_of(st.none(), st.integers(3, 12)),
+    seed=st.integers(0, 2**16),
+)
+def test_batched_cartpole_equals_single_envs_for_any_sticky_p(
+    interface: str, sticky: float, reward_mode: str, time_limit: int | None, seed: int
+) -> None:
+    """Hypothesis over p, interface, reward mode, time limit and seed: sub-env i of the
+    batched CartPole equals a single env seeded seed + i, applied controls included."""
+    kwargs = {
+        "interface": interface,
+        "sticky_actions": sticky,
+        "reward_mode": reward_mode,
+        "time_limit": time_limit,
+    }
+    envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=3, **kwargs)
+    singles = [gym.make("ACNOMDP-CartPole-v0", **kwargs) for _ in range(3)]
+    _compare_with_singles(envs, singles, seed=seed, steps=30, k_max=3)
+
+
 def _info_normalised(info: dict[str, Any], k_max: int) -> dict[str, Any]:
     """``step_rewards`` as a tuple per row (sync: object array; batched: padded array)."""
     out = dict(info)
