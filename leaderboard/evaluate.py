@@ -91,6 +91,8 @@ def reference_jobs(track: Track, seeds: str = "replay", key_file: str | None = N
         jobs.append(
             Job(
                 entry=e["entry"],
+                method=e.get("method"),
+                run=e.get("run", "0"),
                 agent=e["agent"],
                 interface=e.get("interface", "measure"),
                 action_encoding=e.get("action_encoding", "flat"),
@@ -320,6 +322,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--agent", required=True, help="package.module:Class or file.py:Class")
     run.add_argument("--entry", required=True, help="the leaderboard name of this entry")
     run.add_argument(
+        "--method",
+        default=None,
+        help="the method this entry is one run of: the board ranks methods over their runs "
+        "(default: the entry name)",
+    )
+    run.add_argument("--run-id", default="0", help="the run id within the method (e.g. a seed)")
+    run.add_argument(
         "--interface",
         choices=("measure", "macro"),
         default=None,
@@ -423,6 +432,8 @@ def main(argv: list[str] | None = None) -> int:
                 sandbox=sandbox,
                 seeds=plan,
                 retry_interrupted=retry,
+                method=args.method,
+                run=args.run_id,
             )
             jobs = [(job, t) for t in tracks]
     except ValueError as e:

@@ -50,7 +50,73 @@ class EntrySummary:
     expected: int = 0
     retried: int = 0
     label: str = ""
+    method: str = ""
+    run: str = "0"
+    normalized: Interval | None = None
     improvement: Interval | None = None
+
+
+@dataclass
+class MethodSummary:
+    """One method on one track, over its runs (complete entries only).
+
+    ``stats`` are over runs x episodes: IQM and mean with 95% stratified-bootstrap
+    intervals in which runs are resampled within each episode (every run of a track
+    plays the same episodes, so episodes are the strata, as tasks are in rliable).
+    """
+
+    method: str
+    label: str
+    runs: list[EntrySummary]
+    stats: dict[str, Interval]
+    success_rate: float
+    normalized: Interval | None = None
+    improvement: Interval | None = None
+
+    @property
+    def scores(self) -> np.ndarray:
+        """Costed returns, ``(runs, episodes)``."""
+        return np.stack([r.costed for r in self.runs])
+
+
+def _normalized(track: Track, interval: Interval) -> Interval | None:
+    low, est, high = (track.normalize(v) for v in (interval.low, interval.estimate, interval.high))
+    if low is None or est is None or high is None:
+        return None
+    return Interval(est, low, high)
+
+
+def method_summaries(
+    track: Track, summaries: list[EntrySummary], reps: int = 20_000
+) -> list[MethodSummary]:
+    """The complete entries grouped by method (and label), best costed IQM first."""
+    groups: dict[tuple[str, str], list[EntrySummary]] = {}
+    for s in summaries:
+        if s.complete and len(s.costed):
+            groups.setdefault((s.method or s.entry, s.label), []).append(s)
+    methods = []
+    for (method, label), runs in groups.items():
+        runs.sort(key=lambda r: r.run)
+        scores = np.stack([r.costed for r in runs])
+        boot = stratified_bootstrap(scores, reps=reps)
+        assert isinstance(boot["mean"], Interval) and isinstance(boot["iqm"], Interval)
+        successes = sum(r.success_rate * r.episodes for r in runs)
+        methods.append(
+            MethodSummary(
+                method=method,
+                label=label,
+                runs=runs,
+                stats={"mean": boot["mean"], "iqm": boot["iqm"]},
+                success_rate=successes / sum(r.episodes for r in runs),
+                normalized=_normalized(track, boot["mean"]),
+            )
+        )
+    methods.sort(key=lambda m: m.stats["iqm"].estimate, reverse=True)
+    reference = next((m for m in methods if m.method == REFERENCE_ENTRY and not m.label), None)
+    for m in methods:
+        if reference is not None and m is not reference:
+            m.improvement = probability_of_improvement_ci(m.scores, reference.scores)
+    return methods
 
 
 def pooled_ratio(records: list[dict[str, Any]]) -> float:
@@ -75,14 +141,15 @@ def official_label(header: dict[str, Any]) -> str:
 def summarise(result: ResultFile, track: Track, reps: int = 20_000) -> EntrySummary:
     """Statistics of one result file. Failed episodes count: as unsuccessful, and at the
     track's ``failure_score`` in both returns (so failing on purpose never pays)."""
-    ok = [r for r in result.episodes if r["status"] == "ok"]
-    failed = [r for r in result.episodes if r["status"] == "failed"]
+    episodes = sorted(result.episodes, key=lambda r: (r["seed"], r["episode"]))
+    ok = [r for r in episodes if r["status"] == "ok"]
+    failed = [r for r in episodes if r["status"] == "failed"]
     floor = float(track.failure_score)
     rows = [
         [r["costed_return"], r["extrinsic_return"], float(r["success"])]
         if r["status"] == "ok"
         else [floor, floor, 0.0]
-        for r in result.episodes
+        for r in episodes
     ]
     stats: dict[str, dict[str, Interval]] = {}
     if rows:
@@ -110,6 +177,9 @@ def summarise(result: ResultFile, track: Track, reps: int = 20_000) -> EntrySumm
         expected=len(track.episodes()),
         retried=result.retried,
         label=official_label(result.header),
+        method=result.header["method"],
+        run=result.header["run"],
+        normalized=_normalized(track, stats["costed_return"]["mean"]) if stats else None,
     )
 
 
@@ -165,6 +235,51 @@ def entry_name(s: EntrySummary) -> str:
     return s.entry + (f" ({s.label})" if s.label else "")
 
 
+def normalized_text(interval: Interval | None) -> str:
+    """A normalized score with its interval, or why there is none."""
+    return str(interval) if interval is not None else "n/a"
+
+
+def references_text(track: Track) -> str:
+    """What 0 and 1 mean on the track's normalized scale."""
+    if not track.references:
+        return (
+            "Normalized score: n/a (this track stores no reference scores: 0 = the best "
+            "no-training agent, 1 = a clairvoyant controller)."
+        )
+    low, high = track.references["lower"], track.references["upper"]
+    return (
+        f"Normalized score (of the costed mean): 0 = {md(low['score'])} ({md(low['how'], 300)}), "
+        f"1 = {md(high['score'])} ({md(high['how'], 300)})."
+    )
+
+
+def methods_table(track: Track, summaries: list[EntrySummary]) -> list[str]:
+    """The Markdown rows ranking methods over their runs."""
+    lines = [
+        "Methods (IQM and mean over runs x episodes; 95% stratified-bootstrap intervals "
+        "resample runs within each episode):",
+        "",
+        "| rank | method | runs | costed return IQM [95% CI] | costed mean [95% CI] | "
+        f"normalized [95% CI] | success | P(better than {REFERENCE_ENTRY}) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for rank, m in enumerate(method_summaries(track, summaries), 1):
+        name = m.method + (f" ({m.label})" if m.label else "")
+        cells = [m.stats["iqm"], m.stats["mean"], m.normalized, m.improvement]
+        if len(m.runs) == 1:  # no interval over runs from a single run
+            texts = [f"{c.estimate:.2f} (1 run)" if c else "n/a" for c in cells]
+        else:
+            texts = [str(c) if c else "n/a" for c in cells]
+        if m.improvement is None:
+            texts[3] = "-"
+        lines.append(
+            f"| {rank} | {md(name)} | {len(m.runs)} | {texts[0]} | {texts[1]} | {texts[2]} | "
+            f"{100 * m.success_rate:.0f}% | {texts[3]} |"
+        )
+    return lines
+
+
 def markdown_table(track: Track, summaries: list[EntrySummary]) -> str:
     """The Markdown table of one track."""
     lines = [
@@ -177,7 +292,10 @@ def markdown_table(track: Track, summaries: list[EntrySummary]) -> str:
     if not ranked:
         lines.append("No complete entries on this track yet.")
     else:
+        lines += [references_text(track), "", *methods_table(track, summaries), ""]
         lines += [
+            "Runs (one row per result file):",
+            "",
             "| rank | entry | interface | costed return IQM [95% CI] | costed mean [95% CI] | "
             "true extrinsic mean [95% CI] | success | measured:unmeasured | decisions/ep | "
             f"P(better than {REFERENCE_ENTRY}) | episodes (failed) |",
@@ -375,6 +493,25 @@ def _svg_profile(summaries: list[EntrySummary]) -> str:
     return "\n".join(parts)
 
 
+def _plain(markdown_text: str) -> str:
+    """Markdown from :func:`md` back to plain text (for HTML, which escapes it itself)."""
+    return html.unescape(re.sub(r"\\(.)", r"\1", markdown_text))
+
+
+def _html_methods(track: Track, summaries: list[EntrySummary]) -> str:
+    """The methods table as HTML (cells from the Markdown rows, unescaped then escaped)."""
+    rows = methods_table(track, summaries)[2:]
+    header = [c.strip() for c in rows[0].strip("|").split("|")]
+    out = [f'<table class="methods" id="methods-{html.escape(track.name)}"><thead><tr>']
+    out += [f"<th>{html.escape(h)}</th>" for h in header]
+    out.append("</tr></thead><tbody>")
+    for row in rows[2:]:
+        cells = [_plain(c.strip()) for c in row.strip("|").split(" | ")]
+        out.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
+    out.append("</tbody></table>")
+    return "".join(out)
+
+
 def html_page(tracks: list[tuple[Track, list[EntrySummary], list[str]]]) -> str:
     """The static leaderboard page (no scripts, no external resources; every string
     from a result file is HTML-escaped)."""
@@ -386,6 +523,9 @@ def html_page(tracks: list[tuple[Track, list[EntrySummary], list[str]]]) -> str:
         if not ranked:
             body.append("<p><em>No complete entries on this track yet.</em></p>")
         else:
+            body.append(f"<p>{esc(_plain(references_text(track)))}</p>")
+            body.append(_html_methods(track, summaries))
+            body.append("<p>Runs (one row per result file):</p>")
             body.append(f'<table class="leaderboard" id="table-{esc(track.name)}">')
             body.append(
                 "<thead><tr><th>rank</th><th>entry</th><th>interface</th>"

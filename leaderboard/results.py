@@ -53,6 +53,8 @@ HEADER_FIELDS: dict[str, Any] = {
     "type": str,
     "schema": int,
     "entry": str,
+    "method": str,
+    "run": str,
     "agent": str,
     "weights_sha256": (str, _NULL),
     "interface": str,
@@ -154,7 +156,7 @@ def _check_header(header: dict[str, Any], where: str) -> None:
     _check_fields(header, HEADER_FIELDS, where)
     if header["type"] != "header" or header["schema"] != SCHEMA_VERSION:
         raise ResultFileError(f"{where}: not a schema-{SCHEMA_VERSION} header")
-    for name in ("entry", "track"):
+    for name in ("entry", "method", "run", "track"):
         if not NAME_PATTERN.fullmatch(header[name]):
             raise ResultFileError(f"{where}: {name} {header[name][:80]!r} is not a valid name")
     if not _AGENT.fullmatch(header["agent"]):
@@ -338,7 +340,8 @@ class ResultWriter:
     Example:
         >>> import tempfile, pathlib
         >>> path = pathlib.Path(tempfile.mkdtemp()) / "x.jsonl"
-        >>> header = {"entry": "demo", "agent": "m:A", "weights_sha256": None,
+        >>> header = {"entry": "demo", "method": "demo", "run": "0", "agent": "m:A",
+        ...     "weights_sha256": None,
         ...     "interface": "measure", "action_encoding": "flat", "track": "t",
         ...     "track_sha256": "0" * 64, "sandbox": "none", "seed_mode": "public",
         ...     "key_fingerprint": None, "limits": {}}

@@ -87,6 +87,9 @@ class Job:
         sandbox: Run the agent in the sandbox (``False``: unofficial results).
         seeds: Where the episode seeds come from.
         retry_interrupted: Replay episodes that started and never finished.
+        method: The method this entry is one run of (the board ranks methods over
+            their runs); default: the entry name.
+        run: The run id within the method (e.g. the training seed).
     """
 
     entry: str
@@ -98,9 +101,13 @@ class Job:
     sandbox: bool = True
     seeds: SeedPlan = field(default_factory=SeedPlan)
     retry_interrupted: bool = False
+    method: str | None = None
+    run: str = "0"
 
     def __post_init__(self) -> None:
         check_name(self.entry, "entry")
+        check_name(self.method or self.entry, "method")
+        check_name(self.run, "run")
         for name, allowed in (
             ("interface", ("measure", "macro")),
             ("action_encoding", ("flat", "tuple")),
@@ -357,6 +364,8 @@ def _run(
         seeds = _seed_source(job, track, path)
         header = {
             "entry": job.entry,
+            "method": job.method or job.entry,
+            "run": job.run,
             "agent": job.agent,
             "weights_sha256": sha256_file(job.weights) if job.weights else None,
             "interface": interface,

@@ -67,7 +67,16 @@ _FIELD_TYPES: dict[str, Any] = {
     "step_timeout_s": (int, float),
     "episode_timeout_s": (int, float),
     "limits": dict,
+    "references": dict,
 }
+
+
+#: Track fields that only change how the board presents results, not the episodes.
+BOARD_ONLY_FIELDS = ("description", "references")
+
+
+def _is_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
 
 
 def _type_name(types: Any) -> str:
@@ -104,6 +113,7 @@ class Track:
     step_timeout_s: float = 10.0
     episode_timeout_s: float = 600.0
     limits: dict[str, int] = field(default_factory=dict)
+    references: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         where = f"track {self.name!r}"
@@ -146,10 +156,52 @@ class Track:
         except ValueError as e:
             raise ValueError(f"{where}: field {e}") from None
 
+        self._check_references(where)
+
+    def _check_references(self, where: str) -> None:
+        if not self.references:
+            return
+        if set(self.references) != {"lower", "upper"}:
+            raise ValueError(f"{where}: field 'references' needs exactly 'lower' and 'upper'")
+        for name in ("lower", "upper"):
+            ref = self.references[name]
+            ok = (
+                isinstance(ref, dict)
+                and _is_number(ref.get("score"))
+                and isinstance(ref.get("ci"), list)
+                and len(ref["ci"]) == 2
+                and all(_is_number(v) for v in ref["ci"])
+                and isinstance(ref.get("how"), str)
+            )
+            if not ok:
+                raise ValueError(
+                    f"{where}: field 'references.{name}' needs a finite 'score', a 'ci' "
+                    "[low, high] and a 'how' text"
+                )
+        if not self.references["upper"]["score"] > self.references["lower"]["score"]:
+            raise ValueError(f"{where}: field 'references': upper score must exceed lower")
+
+    def normalize(self, value: float) -> float | None:
+        """``value`` on the track's normalized scale (0 = lower, 1 = upper reference), or
+        ``None`` when the track has no references.
+
+        Example:
+            >>> load_track("cartpole-paper").normalize(221.0)
+            1.0
+        """
+        if not self.references:
+            return None
+        low = float(self.references["lower"]["score"])
+        high = float(self.references["upper"]["score"])
+        return (value - low) / (high - low)
+
     @property
     def sha256(self) -> str:
-        """SHA-256 of the canonical JSON of the track."""
-        canonical = json.dumps(asdict(self), sort_keys=True, separators=(",", ":"))
+        """SHA-256 of the canonical JSON of what defines the evaluation: every field but
+        ``description`` and ``references`` (board-only: refining them keeps results valid
+        and episodes the same)."""
+        defining = {k: v for k, v in asdict(self).items() if k not in BOARD_ONLY_FIELDS}
+        canonical = json.dumps(defining, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()
 
     @staticmethod

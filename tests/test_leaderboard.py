@@ -149,6 +149,8 @@ def test_tampered_or_foreign_result_files_are_rejected(track: Track, tmp_path: P
                     k: header[k]
                     for k in (
                         "entry",
+                        "method",
+                        "run",
                         "weights_sha256",
                         "interface",
                         "action_encoding",
@@ -392,3 +394,30 @@ def test_cli_exit_codes_and_nothing_left_behind(
         main(["reference", "--only", "dmsoa-sed0", *common])
     with pytest.raises(SystemExit):
         main(["run", "--agent", f"{LEAN}:LeanAgent", "--entry", "../x", *common])
+
+
+@needs_sandbox
+def test_methods_rank_over_runs_with_normalized_scores(track: Track, tmp_path: Path) -> None:
+    """Runs of one method are pooled (runs x episodes, bootstrap over runs); a track with
+    references shows the normalized score, one without says n/a."""
+    from leaderboard.seeds import new_key_file
+
+    new_key_file(tmp_path / "key")
+    plan = SeedPlan("secret", key_file=str(tmp_path / "key"))
+    for run, every in (("a", 2), ("b", 3)):
+        job = Job(
+            f"lean-{run}",
+            f"{LEAN}:LeanAgent",
+            agent_kwargs={"every": every},
+            seeds=plan,
+            method="lean",
+            run=run,
+        )
+        run_job(job, track, tmp_path)
+    text = build([track], tmp_path, tmp_path / "out")
+    row = next(line for line in text.splitlines() if line.startswith("| 1 | lean | 2 |"))
+    # every 2nd step measured scores 210, every 3rd 213.3; 221 is 1 on the scale
+    normalized = float(row.split("|")[6].split()[0])
+    assert normalized == pytest.approx(track.normalize((210.0 * 3 + 213.4 * 3) / 6), abs=0.01)
+    bare = replace(track, references={})
+    assert "n/a" in build([bare], tmp_path, tmp_path / "out2")
