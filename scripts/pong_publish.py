@@ -6,9 +6,11 @@
 Reads the run's ``checkpoint.pt`` (the last full checkpoint: replay included) and writes
 ``<dest>/checkpoint_compact.pt`` -- the same state without the replay, its Adam moments
 as bfloat16 (``Trainer.save_checkpoint(replay=False)``) -- with copies of the run's logs
-(``episodes.jsonl``, ``train.jsonl``, ``validation.jsonl``, trimmed to the checkpoint)
-and its best-validated ``best.pt``. The run folder is only read (the run may still be
-going). A later session continues with::
+(``episodes.jsonl``, ``train.jsonl``, ``validation.jsonl``, trimmed to the checkpoint).
+The best-validated weights travel inside the checkpoint (``--keep-best`` also writes
+them as ``best.pt``: the package ships every ``results/*/*/*/best.pt``, so only where
+an entry plays them). The run folder is only read (the run may still be going). A
+later session continues with::
 
     python -m baselines.train --env ACNOMDP-Pong-v0 --agent dmsoa --config lean \\
         --out-dir runs/pong/dmsoa_lean_seed0 \\
@@ -32,7 +34,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 
-def publish(run_dir: Path, dest: Path) -> dict[str, object]:
+def publish(run_dir: Path, dest: Path, keep_best: bool = False) -> dict[str, object]:
     """Write the compact checkpoint and the logs; return what was written.
 
     The run's settings are read from its checkpoint.
@@ -63,6 +65,8 @@ def publish(run_dir: Path, dest: Path) -> dict[str, object]:
     trainer.load_checkpoint(source)
     path = dest / "checkpoint_compact.pt"
     trainer.save_checkpoint(path, replay=False)
+    if not keep_best:  # it is inside the checkpoint; a resume writes it out again
+        (dest / "best.pt").unlink(missing_ok=True)
     copied = [name for name in (*names, "best.pt") if (dest / name).exists()]
     return {
         "checkpoint": str(path),
@@ -79,8 +83,11 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0], allow_abbrev=False)
     parser.add_argument("run_dir", type=Path, help="the run's output folder (checkpoint.pt)")
     parser.add_argument("dest", type=Path, help="the folder to publish into")
+    parser.add_argument(
+        "--keep-best", action="store_true", help="also write best.pt (default: off)"
+    )
     args = parser.parse_args(argv)
-    print(json.dumps(publish(args.run_dir, args.dest)))
+    print(json.dumps(publish(args.run_dir, args.dest, args.keep_best)))
 
 
 if __name__ == "__main__":

@@ -654,9 +654,10 @@ def test_publish_leaves_a_live_run_alone_and_resumes(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     _tiny("dmsoa", run_dir, run_kw={**kw, "validation_episodes": 1}).train(stop_at=500)
     before = {p.name: p.read_bytes() for p in run_dir.iterdir()}
-    out = publish(run_dir, tmp_path / "pub")
+    out = publish(run_dir, tmp_path / "pub", keep_best=True)
     assert {p.name: p.read_bytes() for p in run_dir.iterdir()} == before  # untouched
     assert out["logs"] == ["episodes.jsonl", "train.jsonl", "validation.jsonl", "best.pt"]
+    assert "best.pt" not in publish(run_dir, tmp_path / "pub")["logs"]  # by default
     n = len((tmp_path / "pub" / "episodes.jsonl").read_text().splitlines())
     assert n == out["episodes"] <= len(before["episodes.jsonl"].splitlines())
     later = _tiny("dmsoa", tmp_path / "later", run_kw={**kw, "validation_episodes": 1})
