@@ -254,6 +254,15 @@ def compare_with_published(tracks: list[Track], results_dir: Path) -> tuple[str,
     return "\n".join(lines), same == total and not differing
 
 
+def _clear_scratch(jobs: Sequence[tuple[Job, Track]], results_dir: Path) -> None:
+    """Remove earlier reproductions of these jobs from the default scratch dir (files of
+    an older protocol could not be resumed, and a reproduction replays every episode)."""
+    for job, track in jobs:
+        path = result_path(results_dir, track, job.entry)
+        for stale in (path, path.with_suffix(".jsonl.lock"), path.with_suffix(".log")):
+            stale.unlink(missing_ok=True)
+
+
 def _tracks(name: str) -> list[Track]:
     return [load_track(n) for n in available_tracks()] if name == "all" else [load_track(name)]
 
@@ -438,6 +447,12 @@ def main(argv: list[str] | None = None) -> int:
             jobs = [(job, t) for t in tracks]
     except ValueError as e:
         parser.error(str(e))
+    if (
+        args.command == "reference"
+        and not publish
+        and args.results_dir == scratch_dir() / "reference"
+    ):
+        _clear_scratch(jobs, args.results_dir)  # a reproduction starts afresh
     reports, errors = (
         run_jobs(jobs, args.results_dir, args.workers, args.executor) if jobs else ([], [])
     )
