@@ -5,8 +5,8 @@ Usage: ``python scripts/tabular_speed.py [--repeats 3] [--max-nodes 400000]``
 Rows: FrozenLake 8x8 (64 states, 4 controls, 200 steps) for H = 1..6, and a 64-state
 ring with |A| in {2, 4, 8} controls (control a moves by a + 1 cells, slipping one cell
 either way with probability 0.1 each) for H = 2..4. Time: the fastest of ``--repeats``
-solves (the machine is shared); memory: tracemalloc's peak during one solve (numpy
-allocations included). A setting whose tree would exceed ``--max-nodes`` is not run
+solves, wall and CPU time (the machine is shared); memory: tracemalloc's peak during
+one solve (numpy allocations included). A setting whose tree would exceed ``--max-nodes`` is not run
 (the row says so). One JSON line per row is appended to ``runs/tabular/speed.jsonl``.
 """
 
@@ -41,17 +41,19 @@ def ring(n_states: int, n_actions: int) -> TabularMDP:
 
 
 def measure(mdp: TabularMDP, cfg: SolverConfig, repeats: int) -> dict[str, float]:
-    best = float("inf")
+    best = cpu = float("inf")
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         sol = solve_measure(mdp, cfg)
         best = min(best, time.perf_counter() - start)
+        cpu = min(cpu, time.process_time() - start_cpu)
     tracemalloc.start()
     solve_measure(mdp, cfg)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     return {
         "solve_s": best,
+        "cpu_s": cpu,
         "peak_mib": peak / 2**20,
         "nodes": sol.policy.tree.n_nodes,  # type: ignore[union-attr]
         "value": sol.value,
@@ -68,7 +70,7 @@ def main() -> None:
     lake = tables_from_env(gym.make("FrozenLake8x8-v1"))
     rows = [("FrozenLake8x8", lake, H) for H in range(1, 7)]
     rows += [(f"ring64-A{A}", ring(64, A), H) for A in (2, 4, 8) for H in (2, 3, 4)]
-    print("task | |S| | |A| | H | nodes | solve_s | peak MiB")
+    print("task | |S| | |A| | H | nodes | solve_s (wall) | cpu_s | peak MiB")
     for name, mdp, H in rows:
         cfg = SolverConfig(0.001, "penalty", time_limit=200, horizon=H)
         bound = mdp.n_states * sum(mdp.n_actions**j for j in range(H + 1))
@@ -78,7 +80,7 @@ def main() -> None:
         r = measure(mdp, cfg, args.repeats)
         print(
             f"{name} | {mdp.n_states} | {mdp.n_actions} | {H} | {r['nodes']} | "
-            f"{r['solve_s']:.3f} | {r['peak_mib']:.1f}",
+            f"{r['solve_s']:.3f} | {r['cpu_s']:.3f} | {r['peak_mib']:.1f}",
             flush=True,
         )
         with args.out.open("a") as f:

@@ -33,7 +33,8 @@ class BeliefTree:
     Attributes:
         root: Per node, ``s0``.
         depth: Per node, the unmeasured steps since ``s0`` (``j``).
-        bel, dpos, dneg: ``(N, |S|)``, see the module docstring.
+        bel: ``(N, |S|)``, see the module docstring.
+        dpos, dneg: ``(N, |S|)`` with ``reward_mode="defer"``, else ``(N, 0)``.
         child: ``(N, |A|, C)``: the node reached by an unmeasured control per
             observation class, ``N`` where there is none (a zero-value slot).
         controls: ``(N, H)``, the control sequence since ``s0`` (``-1`` padded).
@@ -132,9 +133,6 @@ def build_tree(mdp: TabularMDP, cfg: SolverConfig, depth: int) -> BeliefTree:
                 if defer:  # C == 1: every non-ending outcome is in class 0
                     new_dp.append(dp[keep] @ tables[c, a] + bel[keep] @ rpos[a])
                     new_dn.append(dn[keep] @ tables[c, a] + bel[keep] @ rneg[a])
-                else:
-                    new_dp.append(np.zeros_like(b2[keep]))
-                    new_dn.append(np.zeros_like(b2[keep]))
                 new_root.append(root[keep])
                 cc = ctrl[keep].copy()
                 cc[:, j] = a
@@ -144,8 +142,9 @@ def build_tree(mdp: TabularMDP, cfg: SolverConfig, depth: int) -> BeliefTree:
         if not new_bel:
             break
         bels.append(np.concatenate(new_bel))
-        dposs.append(np.concatenate(new_dp))
-        dnegs.append(np.concatenate(new_dn))
+        if defer:
+            dposs.append(np.concatenate(new_dp))
+            dnegs.append(np.concatenate(new_dn))
         roots.append(np.concatenate(new_root))
         ctrls.append(np.concatenate(new_ctrl))
     n_total = sum(b.shape[0] for b in bels)
@@ -167,8 +166,8 @@ def build_tree(mdp: TabularMDP, cfg: SolverConfig, depth: int) -> BeliefTree:
         root=root_all[order],
         depth=depths[order],
         bel=np.concatenate(bels)[order],
-        dpos=np.concatenate(dposs)[order],
-        dneg=np.concatenate(dnegs)[order],
+        dpos=np.concatenate(dposs)[order] if defer else np.zeros((n_total, 0)),
+        dneg=np.concatenate(dnegs)[order] if defer else np.zeros((n_total, 0)),
         child=rank[child_all[order]],
         controls=np.concatenate(ctrls)[order],
         classes=classes,

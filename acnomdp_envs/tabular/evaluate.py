@@ -61,10 +61,13 @@ def _evaluate_measure(
     alive = mdp.alive
     bel = tree.bel
     mass = bel.sum(axis=1)
-    dtot = tree.dpos + tree.dneg
-    held = dtot.sum(axis=1)
+    defer = cfg.reward_mode == "defer"
+    dtot = tree.dpos + tree.dneg if defer else None
+    held = dtot.sum(axis=1) if dtot is not None else np.zeros(N)
     pay_meas = bel @ tab["r_all"] + (held - cfg.penalty * mass)[:, None]
-    pay_blind = cfg.bonus * mass[:, None] + bel @ tab["r_end"] + dtot @ tab["end"]
+    pay_blind = cfg.bonus * mass[:, None] + bel @ tab["r_end"]
+    if dtot is not None:
+        pay_blind = pay_blind + dtot @ tab["end"]
     if cfg.reward_mode == "reveal":
         pay_blind = pay_blind + bel @ tab["r_alive"]
     pay_last = (cfg.bonus * mass + held)[:, None] + bel @ tab["r_all"]

@@ -123,11 +123,14 @@ def solve_measure(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower") ->
     alive = mdp.alive
     bel = tree.bel
     mass = bel.sum(axis=1)
-    dtot = tree.dpos + tree.dneg
-    held = dtot.sum(axis=1)
+    defer = cfg.reward_mode == "defer"
+    dtot = tree.dpos + tree.dneg if defer else None
+    held = dtot.sum(axis=1) if dtot is not None else np.zeros(N)
     # Immediate payments (N, A): measured; unmeasured; unmeasured on the last step.
     pay_meas = bel @ tab["r_all"] + (held - cfg.penalty * mass)[:, None]
-    pay_blind = cfg.bonus * mass[:, None] + bel @ tab["r_end"] + dtot @ tab["end"]
+    pay_blind = cfg.bonus * mass[:, None] + bel @ tab["r_end"]
+    if dtot is not None:  # the held reward is paid when the episode ends
+        pay_blind = pay_blind + dtot @ tab["end"]
     if cfg.reward_mode == "reveal":
         pay_blind = pay_blind + bel @ tab["r_alive"]
     pay_blind_last = (cfg.bonus * mass + held)[:, None] + bel @ tab["r_all"]
@@ -136,7 +139,7 @@ def solve_measure(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower") ->
     alive_mass = 1.0 - tab["end"]
     held_pos = np.zeros((N, A))
     held_neg = np.zeros((N, A))
-    if cfg.reward_mode == "defer":
+    if defer:
         held_pos = tree.dpos @ alive_mass + bel @ tab["rpos_alive"].sum(axis=2).T
         held_neg = tree.dneg @ alive_mass + bel @ tab["rneg_alive"].sum(axis=2).T
     child = tree.child
@@ -146,6 +149,12 @@ def solve_measure(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower") ->
     blind_ok = np.flatnonzero(tree.depth < H if bound == "lower" else tree.depth <= H)
     at_cap = np.flatnonzero(capped) if bound == "upper" else np.zeros(0, np.int64)
     kids = child[blind_ok]
+    one_class = kids.shape[2] == 1
+    if one_class:
+        kids = kids[:, :, 0]
+    pay_blind_ok, pay_blind_last_ok = pay_blind[blind_ok], pay_blind_last[blind_ok]
+    rows_ok = np.arange(blind_ok.size)
+    rows = np.arange(N)
     blocks = tree.blocks()
     dense = sum(b.size for *_, b in blocks) > 0.5 * bel[S:].size
     v_next = np.zeros(N + 1)  # slot N: "no such child", value 0
@@ -155,7 +164,7 @@ def solve_measure(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower") ->
         last = not stationary and t == T - 1
         if last:
             q_meas = pay_meas
-            q_blind = pay_blind_last[blind_ok]
+            q_blind = pay_blind_last_ok.copy()
         else:
             w = g * np.einsum("ast,t->sa", alive, v_next[:S])  # (S, A)
             if dense:
@@ -165,7 +174,8 @@ def solve_measure(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower") ->
                 for lo, hi, states, sub in blocks:
                     cont_meas[lo:hi] = sub @ w[states]
             q_meas = pay_meas + cont_meas
-            q_blind = pay_blind[blind_ok] + g * v_next[kids].sum(axis=2)
+            after = v_next[kids] if one_class else v_next[kids].sum(axis=2)
+            q_blind = pay_blind_ok + g * after
             if at_cap.size:
                 late = 1.0 if g == 1.0 else (0.0 if stationary else g ** (T - 2 - t))
                 reveal = g * (held_pos[at_cap] + late * held_neg[at_cap])
@@ -173,10 +183,10 @@ def solve_measure(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower") ->
                 q_blind[np.searchsorted(blind_ok, at_cap)] = q_cap
         best = np.argmax(q_meas, axis=1) + A
         v = np.empty(N + 1)
-        v[:N] = q_meas[np.arange(N), best - A]
+        v[:N] = q_meas[rows, best - A]
         if blind_ok.size:
             b_best = np.argmax(q_blind, axis=1)
-            b_val = q_blind[np.arange(blind_ok.size), b_best]
+            b_val = q_blind[rows_ok, b_best]
             better = b_val >= v[blind_ok]  # ties: do not measure
             v[blind_ok[better]] = b_val[better]
             best[blind_ok[better]] = b_best[better]
