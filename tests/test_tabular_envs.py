@@ -134,6 +134,25 @@ def test_registered_ids_expose_their_tables_and_defaults() -> None:
         assert task.name in acnomdp_envs.TASKS
 
 
+def test_oracle_classes_declare_their_interface() -> None:
+    from acnomdp_envs.tabular import MacroOracleAgent
+
+    assert (OracleAgent.interface, MacroOracleAgent.interface) == ("measure", "macro")
+    ref = reference_values("ACNOMDP-TrapChain-v0", cost=0.04)
+    for interface in ("measure", "macro"):
+        entry = ref["oracle"][interface]
+        module, name = entry["agent"].split(":")
+        cls = getattr(__import__(module, fromlist=[name]), name)
+        env = gym.make(
+            "ACNOMDP-TrapChain-v0", interface=interface, **entry["agent_kwargs"]["env_kwargs"]
+        )
+        agent = cls(env.observation_space, env.action_space, **entry["agent_kwargs"])
+        assert agent.interface == interface and agent.action_encoding == "flat"
+        got = _play(env, agent, 200, seed=3)
+        exact = ref["measure"] if interface == "measure" else ref["macro"]
+        assert abs(got["mean"] - exact["expected_return"]) <= 4 * got["se"] + 1e-9
+
+
 def test_regret_helper() -> None:
     ref = {"measure": {"lower": 1.0, "upper": 1.2}, "macro": {"value": 0.9}}
     out = regret(0.5, ref, baseline=0.0)

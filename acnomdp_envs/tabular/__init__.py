@@ -14,7 +14,7 @@ Example:
     True
 """
 
-from acnomdp_envs.tabular.agent import OracleAgent
+from acnomdp_envs.tabular.agent import MacroOracleAgent, OracleAgent
 from acnomdp_envs.tabular.api import reference_values, regret, solve_env, solver_config
 from acnomdp_envs.tabular.config import SolverConfig
 from acnomdp_envs.tabular.envs import TabularEnv, trap_chain
@@ -32,6 +32,7 @@ from acnomdp_envs.tabular.tasks import TABULAR_TASKS, TabularTask
 
 __all__ = [
     "TABULAR_TASKS",
+    "MacroOracleAgent",
     "MacroPolicy",
     "MeasurePolicy",
     "OracleAgent",

@@ -34,7 +34,8 @@ class OracleAgent:
         env_id: A registered tabular id to solve (with ``env_kwargs``), when no
             ``solution`` is given.
         env_kwargs: Keyword arguments of ``env_id`` (the track's).
-        interface: ``"measure"`` or ``"macro"``.
+        interface: ``"measure"`` or ``"macro"`` (default: the class's,
+            ``"measure"`` here, ``"macro"`` for :class:`MacroOracleAgent`).
         horizon: ``H`` of the measure solver (default: the task's).
         solution: A solved :class:`~acnomdp_envs.tabular.solver.Solution` to play.
         bonus: With ``solution``: the intrinsic reward of an unmeasured step (``c``
@@ -54,6 +55,7 @@ class OracleAgent:
         True
     """
 
+    interface = "measure"
     action_encoding = "flat"
 
     def __init__(
@@ -63,12 +65,13 @@ class OracleAgent:
         *,
         env_id: str | None = None,
         env_kwargs: dict[str, Any] | None = None,
-        interface: str = "measure",
+        interface: str | None = None,
         horizon: int | None = None,
         solution: Solution | None = None,
         bonus: float = 0.0,
         reveal: bool = False,
     ) -> None:
+        interface = type(self).interface if interface is None else interface
         if interface not in ("measure", "macro"):
             raise ValueError(f"interface must be 'measure' or 'macro'; got {interface!r}")
         self.interface = interface
@@ -135,3 +138,15 @@ class OracleAgent:
     ) -> None:
         """Record the reward paid (it identifies the belief with ``"reveal"``)."""
         self._last_reward = float(reward)
+
+
+class MacroOracleAgent(OracleAgent):
+    """:class:`OracleAgent` declaring the macro interface (for harnesses that read the
+    interface from the class before building the agent).
+
+    Example:
+        >>> MacroOracleAgent.interface
+        'macro'
+    """
+
+    interface = "macro"

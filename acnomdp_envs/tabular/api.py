@@ -24,6 +24,7 @@ from acnomdp_envs.tabular.solver import Solution, clairvoyant_value, solve_macro
 #: The blind-step cap used when neither the caller nor the task gives one.
 DEFAULT_HORIZON = 4
 ORACLE_AGENT = "acnomdp_envs.tabular.agent:OracleAgent"
+MACRO_ORACLE_AGENT = "acnomdp_envs.tabular.agent:MacroOracleAgent"
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,9 @@ def reference_values(
     * ``macro``: the exact optimum with ``K = max_repeat`` and the same statistics;
     * ``always_measure``: the optimum when every step is measured;
     * ``clairvoyant``: per interface, the optimum when the state is free every step;
-    * ``oracle``: the agent name and ``agent_kwargs`` that play the optimal policies.
+    * ``oracle``: per interface, the ``agent`` name and ``agent_kwargs`` that play the
+      optimal policy (``OracleAgent`` declares the measure interface,
+      ``MacroOracleAgent`` the macro one).
 
     With ``discount=1`` (the tasks' default) every value is an expected costed return,
     the leaderboard's score. Example:
@@ -180,9 +183,8 @@ def reference_values(
             "macro": clairvoyant_value(mdp, cfg, "macro"),
         },
         "oracle": {
-            "agent": ORACLE_AGENT,
-            "measure": {**agent_kwargs, "interface": "measure"},
-            "macro": {**agent_kwargs, "interface": "macro"},
+            "measure": {"agent": ORACLE_AGENT, "agent_kwargs": agent_kwargs},
+            "macro": {"agent": MACRO_ORACLE_AGENT, "agent_kwargs": agent_kwargs},
         },
         "total_solve_s": time.perf_counter() - start,
     }
