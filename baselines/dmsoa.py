@@ -32,7 +32,7 @@ class DMSOA(DQNAgent):
 
     Args:
         max_repeat: ``K``; the flat action space is ``Discrete(n * K)``.
-        (the rest as :class:`~baselines.dqn.DQNAgent`)
+        **kwargs: As :class:`~baselines.dqn.DQNAgent`.
 
     Example:
         >>> import gymnasium as gym

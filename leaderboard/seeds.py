@@ -14,7 +14,7 @@ may seed its own randomness reproducibly without learning anything about the env
   ``reset seed = seed * 1000 + episode``. An agent that knows the track can predict
   these; results are labelled as development results on the board.
 
-A key is single-use per publication: once a result file with its ``reset_seed``s is
+A key is single-use per publication: once a result file with its ``reset_seed`` values is
 public, an agent could look those seeds up, so later official runs need a new key.
 
 Example:

@@ -53,6 +53,13 @@ PROFILES: dict[str, dict[str, Any]] = {
         "total_env_steps": 150_000,
         "dqn": {"eps_decay_steps": 50_000},
     },
+    # The cartpole-sticky track (docs/TRACKS.md): sticky controls p = 0.1, c = 2.0.
+    "CartPoleSticky": {
+        "env_id": "ACNOMDP-CartPole-v0",
+        "env_kwargs": {"cost": 2.0, "time_limit": 200, "sticky_actions": 0.1},
+        "total_env_steps": 200_000,
+        "dqn": {"eps_decay_steps": 60_000},
+    },
     "LunarLander": {
         "env_id": "ACNOMDP-LunarLander-v0",
         "total_env_steps": 750_000,
@@ -107,6 +114,7 @@ def run_one(
         seed=seed,
         total_env_steps=total_env_steps or profile["total_env_steps"],
         out_dir=str(out),
+        env_kwargs={**run.env_kwargs, **profile.get("env_kwargs", {})},
         progress=False,
         checkpoint_interval=20_000,
         validation_interval=VALIDATION["interval"],
