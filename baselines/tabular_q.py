@@ -31,6 +31,10 @@ from gymnasium import spaces
 class TabularQConfig:
     """Hyperparameters of :class:`TabularQAgent`.
 
+    ``alpha_power``: the step size of a (key, action) pair's n-th update is
+    ``max(alpha, n ** -alpha_power)`` (sample averages early on, which the slippery
+    tasks need); ``None``: the constant ``alpha``.
+
     Example:
         >>> TabularQConfig(alpha=0.0)
         Traceback (most recent call last):
@@ -39,6 +43,7 @@ class TabularQConfig:
     """
 
     alpha: float = 0.1
+    alpha_power: float | None = 0.7
     gamma: float = 1.0
     epsilon_start: float = 1.0
     epsilon_end: float = 0.05
@@ -49,6 +54,8 @@ class TabularQConfig:
     def __post_init__(self) -> None:
         if not 0.0 < self.alpha <= 1.0:
             raise ValueError(f"alpha must be in (0, 1]; got {self.alpha!r}")
+        if self.alpha_power is not None and not 0.5 < self.alpha_power <= 1.0:
+            raise ValueError(f"alpha_power must be None or in (0.5, 1]; got {self.alpha_power!r}")
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1]; got {self.gamma!r}")
         for name in ("epsilon_start", "epsilon_end"):
@@ -104,6 +111,7 @@ class TabularQAgent:
         self.q = np.full(
             (self.n_states, cfg.max_blind + 1, 2 * self.n_controls), cfg.optimistic_init
         )
+        self.visits = np.zeros(self.q.shape, np.int64)
         self.train = train
         self.steps = 0
         self.rng = np.random.default_rng()
@@ -138,8 +146,7 @@ class TabularQAgent:
         q = self.q[key]
         if self._pending is not None and self.train:
             k0, a0, r0 = self._pending
-            target = r0 + self.config.gamma * float(self._allowed_max(key))
-            self.q[k0][a0] += self.config.alpha * (target - self.q[k0][a0])
+            self._update(k0, a0, r0 + self.config.gamma * float(self._allowed_max(key)))
         self._pending = None
         n = self.n_controls
         must_measure = key[1] >= self.config.max_blind
@@ -153,6 +160,14 @@ class TabularQAgent:
         self._key, self._action = key, action
         return action
 
+    def _update(self, key: tuple[int, int], action: int, target: float) -> None:
+        cfg = self.config
+        self.visits[key][action] += 1
+        alpha = cfg.alpha
+        if cfg.alpha_power is not None:
+            alpha = max(alpha, float(self.visits[key][action]) ** -cfg.alpha_power)
+        self.q[key][action] += alpha * (target - self.q[key][action])
+
     def _allowed_max(self, key: tuple[int, int]) -> float:
         q = self.q[key]
         return float(q[self.n_controls :].max() if key[1] >= self.config.max_blind else q.max())
@@ -165,8 +180,7 @@ class TabularQAgent:
             return
         self.steps += 1
         if terminated:
-            k0, a0 = self._key, self._action
-            self.q[k0][a0] += self.config.alpha * (float(reward) - self.q[k0][a0])
+            self._update(self._key, self._action, float(reward))
         elif not truncated:  # (a truncated step has no next key: it is not learned from)
             self._pending = (self._key, self._action, float(reward))
 
@@ -212,7 +226,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--eval-episodes", type=int, default=1000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-blind", type=int, default=3)
-    p.add_argument("--alpha", type=float, default=0.1)
+    p.add_argument("--alpha", type=float, default=0.01, help="the step size's floor")
+    p.add_argument("--alpha-power", type=float, default=0.7)
     p.add_argument("--epsilon-decay-steps", type=int, default=200_000)
     p.add_argument("--out", type=Path, default=Path("runs/tabular_q"))
     args = p.parse_args(argv)
@@ -221,7 +236,10 @@ def main(argv: list[str] | None = None) -> None:
     assert acnomdp_envs.TASKS  # the ids are registered
     env = gym.make(args.env_id)
     cfg = TabularQConfig(
-        alpha=args.alpha, max_blind=args.max_blind, epsilon_decay_steps=args.epsilon_decay_steps
+        alpha=args.alpha,
+        alpha_power=args.alpha_power,
+        max_blind=args.max_blind,
+        epsilon_decay_steps=args.epsilon_decay_steps,
     )
     agent = TabularQAgent(env.observation_space, env.action_space, config=cfg)
     start = time.perf_counter()
