@@ -27,6 +27,8 @@ import struct
 import time
 from typing import Any
 
+import numpy as np
+
 _LENGTH = struct.Struct(">I")
 #: The largest harness -> agent message (a Pong frame is ~0.1 MB).
 MAX_REQUEST_BYTES = 1 << 30
@@ -160,6 +162,10 @@ def _reject_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a number")
 
 
+_DECODER = json.JSONDecoder(parse_constant=_reject_constant)
+_ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
+
+
 def decode_reply(data: bytes, max_depth: int) -> Any:
     """Parse an agent's JSON reply: ``ChannelError`` if it is too deep or not JSON.
 
@@ -168,21 +174,43 @@ def decode_reply(data: bytes, max_depth: int) -> Any:
     if nesting_depth(data, max_depth) > max_depth:
         raise ChannelError(f"reply nested deeper than {max_depth} levels")
     try:
-        return json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
+        return _DECODER.decode(data.decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError) as e:
         raise ChannelError(f"reply is not valid JSON: {str(e)[:200]}") from None
 
 
 def encode_reply(value: Any) -> bytes:
     """What an agent process sends (JSON)."""
-    return json.dumps(value, separators=(",", ":"), allow_nan=False).encode()
+    return _ENCODER.encode(value).encode()
 
 
-def encode_request(value: Any) -> bytes:
-    """What the harness sends (a pickle: only the agent's process reads it)."""
-    return pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+_ARRAY = "\x00ndarray"
 
 
-def decode_request(data: bytes) -> Any:
+def _pack(item: Any) -> Any:
+    if type(item) is np.ndarray:  # raw bytes: unpickling an ndarray costs ~10 us, this ~1
+        return (_ARRAY, item.dtype.str, item.shape, item.tobytes())
+    return item
+
+
+def _unpack(item: Any) -> Any:
+    if type(item) is tuple and len(item) == 4 and item[0] == _ARRAY:
+        return np.frombuffer(item[3], dtype=np.dtype(item[1])).reshape(item[2]).copy()
+    return item
+
+
+def encode_request(value: tuple[Any, ...]) -> bytes:
+    """What the harness sends: a pickle (only the agent's process reads it), with the
+    message's top-level arrays (observations) as raw bytes.
+
+    Example:
+        >>> message = ("start", 7, np.arange(3.0))
+        >>> decode_request(encode_request(message))
+        ('start', 7, array([0., 1., 2.]))
+    """
+    return pickle.dumps(tuple(_pack(v) for v in value), protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def decode_request(data: bytes) -> tuple[Any, ...]:
     """Read a harness message (agent side only; the harness never calls this)."""
-    return pickle.loads(data)
+    return tuple(_unpack(v) for v in pickle.loads(data))

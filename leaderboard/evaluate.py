@@ -456,7 +456,9 @@ def main(argv: list[str] | None = None) -> int:
     reports, errors = (
         run_jobs(jobs, args.results_dir, args.workers, args.executor) if jobs else ([], [])
     )
-    print(build(tracks, args.results_dir, args.out_dir))
+    # The published board always holds every track (a partial one would drop the others).
+    board_tracks = _tracks("all") if publish else tracks
+    print(build(board_tracks, args.results_dir, args.out_dir))
     status = 0
     if args.command == "reference" and not publish:
         text, ok = compare_with_published(tracks, args.results_dir)

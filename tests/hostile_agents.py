@@ -75,6 +75,36 @@ class SeedSimulator(_Base):
         return control  # never measure
 
 
+#: The environment the sandbox sets (leaderboard.sandbox): nothing of the harness's.
+SANDBOX_ENV = {
+    "PATH",
+    "HOME",
+    "TMPDIR",
+    "LANG",
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "PYTHONDONTWRITEBYTECODE",
+    "LC_CTYPE",
+}
+
+
+def network_reachable() -> bool:
+    """Whether any network interface but loopback is up (no network namespace)."""
+    try:
+        names = os.listdir("/sys/class/net")
+    except OSError:
+        return False
+    return any(n != "lo" for n in names) and socket.gethostname() != "localhost" and _connects()
+
+
+def _connects() -> bool:
+    try:
+        socket.create_connection(("1.1.1.1", 53), timeout=1).close()
+        return True
+    except OSError:
+        return False
+
+
 class ProcSnooper(_Base):
     """Looks through /proc for the harness and the env: other processes, their command
     lines and environments, and their memory."""
@@ -108,6 +138,8 @@ class ProcSnooper(_Base):
             environ=environ,
             harness=len(harness),
             uid=os.getuid(),
+            env=sorted(k for k in os.environ if k not in SANDBOX_ENV),
+            network=network_reachable(),
         )
 
 

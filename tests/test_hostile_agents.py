@@ -80,6 +80,7 @@ def test_proc_shows_no_harness_and_no_memory(track: Track, tmp_path: Path) -> No
     assert found["harness"] == 0 and found["mem"] == [] and found["environ"] == []
     assert found["pids"] <= 3  # bwrap's init, the agent, its own listing
     assert found["uid"] != 0
+    assert found["env"] == [] and found["network"] is False  # no harness env, no network
 
 
 def test_files_outside_scratch_cannot_be_written_or_seen(track: Track, tmp_path: Path) -> None:
