@@ -85,6 +85,8 @@ SANDBOX_ENV = {
     "MKL_NUM_THREADS",
     "PYTHONDONTWRITEBYTECODE",
     "LC_CTYPE",
+    "PWD",  # bwrap's --chdir
+    "PYGAME_HIDE_SUPPORT_PROMPT",  # set in-process when gymnasium imports its renderers
 }
 
 
