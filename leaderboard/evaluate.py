@@ -398,7 +398,8 @@ def main(argv: list[str] | None = None) -> int:
         if publish:
             args.out_dir = HERE
         elif args.command == "build":
-            args.out_dir = scratch_dir() / "published"
+            published = args.results_dir.resolve() == RESULTS_DIR.resolve()
+            args.out_dir = scratch_dir() / "published" if published else scratch_dir()
         else:
             args.out_dir = args.results_dir if args.command == "reference" else scratch_dir()
     jobs: list[tuple[Job, Track]] = []

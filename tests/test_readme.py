@@ -59,3 +59,65 @@ def test_demo_rejects_prefixes_and_runs(capsys: pytest.CaptureFixture[str]) -> N
     main(["--episodes", "1", "--reward-mode", "defer"])
     out = capsys.readouterr().out
     assert "bonus, defer" in out and out.count("\n") == 3
+
+
+def _leaderboard_commands() -> list[list[str]]:
+    """The README's ``acnomdp-leaderboard run`` / ``build`` examples, as argv lists."""
+    import shlex
+
+    text = README.read_text()
+    commands = []
+    for block in re.findall(r"```bash\n(.*?)```", text, flags=re.S):
+        joined = block.replace("\\\n", " ")
+        for line in joined.splitlines():
+            line = line.split("#", 1)[0].strip()
+            if line.startswith("acnomdp-leaderboard run") or line.startswith(
+                "acnomdp-leaderboard build"
+            ):
+                commands.append(shlex.split(line)[1:])
+    return commands
+
+
+def test_readme_leaderboard_examples_leave_the_tree_clean() -> None:
+    """The README's plug-in example and build run from the checkout as written, write only
+    under ./runs/ (ignored), and leave `git status` as it was."""
+    import shutil
+    import subprocess
+
+    from leaderboard.evaluate import main
+    from tests.sandbox_marks import PROBLEM
+
+    if PROBLEM is not None:
+        pytest.skip(f"no agent sandbox: {PROBLEM}")
+    root = README.parent
+    if shutil.which("git") is None or not (root / ".git").exists():
+        pytest.skip("not a git checkout")
+    commands = _leaderboard_commands()
+    assert [c[0] for c in commands] == ["run", "build"]
+
+    def status() -> str:
+        return subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=all"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+
+    before = status()
+    entry = commands[0][commands[0].index("--entry") + 1]
+    produced = root / "runs" / "leaderboard" / "results" / "cartpole-paper"
+    cwd = Path.cwd()
+    try:
+        import os
+
+        os.chdir(root)
+        for stale in produced.glob(f"*{entry}*"):
+            stale.unlink()
+        assert main([*commands[0], "--workers", "1"]) == 0
+        assert main(commands[1]) == 0
+    finally:
+        os.chdir(cwd)
+    assert (produced / f"{entry}.jsonl").is_file()
+    assert (root / "runs" / "leaderboard" / "LEADERBOARD.md").is_file()
+    assert status() == before
