@@ -44,11 +44,6 @@ class TabularTask(TaskDefaults):
     horizon: int = 4
     discount: float = 1.0
 
-    @property
-    def base_name(self) -> str:
-        """The base env's Gymnasium id."""
-        return f"{BASE_NAMESPACE}/Tabular{self.name}-v0"
-
 
 def _task(
     name: str,
