@@ -110,8 +110,6 @@ def test_oracle_in_hand_wrapped_env_with_other_observation_formats(wrapper: Any)
 @pytest.mark.parametrize("task", TABULAR_TASKS, ids=lambda t: t.name)
 def test_task_defaults_give_a_meaningful_optimum(task: Any) -> None:
     """The acceptance criteria the defaults were chosen for, re-derived by the solver."""
-    if task.name == "FrozenLake8x8":
-        pytest.skip("re-derived by scripts/solve_tabular.py (the 4x4 covers the same code)")
     ref = reference_values(task.env_id)
     m = ref["measure"]
     assert m["lower"] <= m["upper"] <= ref["clairvoyant"]["measure"] + 1e-9
