@@ -235,6 +235,29 @@ def entry_name(s: EntrySummary) -> str:
     return s.entry + (f" ({s.label})" if s.label else "")
 
 
+def regret_text(track: Track, interface: str, mean: float) -> str:
+    """Regret of a mean costed return against the track's optimum interval for
+    ``interface``, and normalized by the gap between the optimum and the best
+    no-training reference (0 = optimal, 1 = no better than that reference).
+
+    Example:
+        >>> from leaderboard.tracks import load_track
+        >>> regret_text(load_track("trapchain-regret"), "measure", 0.9)  # doctest: +ELLIPSIS
+        '0.0371-0.0375 (...)'
+    """
+    bounds = track.regret(mean, interface)
+    if bounds is None:
+        return "n/a"
+    low, high = bounds
+    text = f"{low:.4f}" if abs(high - low) < 5e-5 else f"{low:.4f}-{high:.4f}"
+    if track.references:
+        gap = float(track.optimum[interface]["lower"]) - float(track.references["lower"]["score"])
+        if gap > 0:
+            nl, nh = low / gap, high / gap
+            return text + (f" ({nl:.3f})" if abs(nh - nl) < 5e-4 else f" ({nl:.3f}-{nh:.3f})")
+    return text + " (n/a)"
+
+
 def normalized_text(interval: Interval | None) -> str:
     """A normalized score with its interval, or why there is none."""
     return str(interval) if interval is not None else "n/a"
@@ -261,8 +284,9 @@ def methods_table(track: Track, summaries: list[EntrySummary]) -> list[str]:
         "resample runs within each episode):",
         "",
         "| rank | method | runs | costed return IQM [95% CI] | costed mean [95% CI] | "
-        f"normalized [95% CI] | success | P(better than {REFERENCE_ENTRY}) |",
-        "|---|---|---|---|---|---|---|---|",
+        f"normalized [95% CI] | success | P(better than {REFERENCE_ENTRY}) |"
+        + (" regret vs optimum (normalized) |" if track.optimum else ""),
+        "|---|---|---|---|---|---|---|---|" + ("---|" if track.optimum else ""),
     ]
     for rank, m in enumerate(method_summaries(track, summaries), 1):
         name = m.method + (f" ({m.label})" if m.label else "")
@@ -276,6 +300,11 @@ def methods_table(track: Track, summaries: list[EntrySummary]) -> list[str]:
         lines.append(
             f"| {rank} | {md(name)} | {len(m.runs)} | {texts[0]} | {texts[1]} | {texts[2]} | "
             f"{100 * m.success_rate:.0f}% | {texts[3]} |"
+            + (
+                f" {regret_text(track, m.runs[0].interface, m.stats['mean'].estimate)} |"
+                if track.optimum
+                else ""
+            )
         )
     return lines
 
@@ -298,8 +327,9 @@ def markdown_table(track: Track, summaries: list[EntrySummary]) -> str:
             "",
             "| rank | entry | interface | costed return IQM [95% CI] | costed mean [95% CI] | "
             "true extrinsic mean [95% CI] | success | measured:unmeasured | decisions/ep | "
-            f"P(better than {REFERENCE_ENTRY}) | episodes (failed) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
+            f"P(better than {REFERENCE_ENTRY}) | episodes (failed) |"
+            + (" regret vs optimum (normalized) |" if track.optimum else ""),
+            "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if track.optimum else ""),
         ]
     for rank, s in enumerate(ranked, 1):
         st = s.stats
@@ -317,6 +347,11 @@ def markdown_table(track: Track, summaries: list[EntrySummary]) -> str:
             f"| {rank} | {md(entry_name(s))} | {md(s.interface)} | "
             + " | ".join(cells)
             + f" | {poi} | {s.episodes} ({s.failed}{retried}) |"
+            + (
+                f" {regret_text(track, s.interface, st['costed_return']['mean'].estimate)} |"
+                if track.optimum
+                else ""
+            )
         )
     incomplete = [s for s in summaries if not s.complete]
     if incomplete:

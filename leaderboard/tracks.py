@@ -27,6 +27,8 @@ SUCCESS_RULES = {
     "reach_goal": "terminated: the goal was reached (Acrobot, MountainCar)",
     "landed": "terminated with the final extrinsic reward +100 (LunarLander)",
     "positive_return": "true extrinsic return > 0: the match was won (Pong)",
+    "goal_reward": "terminated on a positive final extrinsic reward: the goal, not a hole "
+    "or a trap (FrozenLake, TrapChain)",
 }
 
 
@@ -49,6 +51,8 @@ def is_success(rule: str, truth: EpisodeGroundTruth) -> bool:
         return truth.terminated and bool(truth.step_extrinsic) and truth.step_extrinsic[-1] >= 100
     if rule == "positive_return":
         return truth.extrinsic_return > 0
+    if rule == "goal_reward":
+        return truth.terminated and bool(truth.step_extrinsic) and truth.step_extrinsic[-1] > 0
     raise ValueError(f"success must be one of {sorted(SUCCESS_RULES)}; got {rule!r}")
 
 
@@ -68,11 +72,12 @@ _FIELD_TYPES: dict[str, Any] = {
     "episode_timeout_s": (int, float),
     "limits": dict,
     "references": dict,
+    "optimum": dict,
 }
 
 
 #: Track fields that only change how the board presents results, not the episodes.
-BOARD_ONLY_FIELDS = ("description", "references")
+BOARD_ONLY_FIELDS = ("description", "references", "optimum")
 
 
 def _is_number(value: Any) -> bool:
@@ -114,6 +119,7 @@ class Track:
     episode_timeout_s: float = 600.0
     limits: dict[str, int] = field(default_factory=dict)
     references: dict[str, Any] = field(default_factory=dict)
+    optimum: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         where = f"track {self.name!r}"
@@ -157,6 +163,28 @@ class Track:
             raise ValueError(f"{where}: field {e}") from None
 
         self._check_references(where)
+        self._check_optimum(where)
+
+    def _check_optimum(self, where: str) -> None:
+        if not self.optimum:
+            return
+        for interface, bounds in self.optimum.items():
+            if interface == "how":
+                if not isinstance(bounds, str):
+                    raise ValueError(f"{where}: field 'optimum.how' must be a text")
+                continue
+            ok = (
+                interface in ("measure", "macro")
+                and isinstance(bounds, dict)
+                and _is_number(bounds.get("lower"))
+                and _is_number(bounds.get("upper"))
+                and bounds["lower"] <= bounds["upper"]
+            )
+            if not ok:
+                raise ValueError(
+                    f"{where}: field 'optimum.{interface}' must be an interface with finite "
+                    "'lower' <= 'upper' bounds of the optimal costed return"
+                )
 
     def _check_references(self, where: str) -> None:
         if not self.references:
@@ -180,6 +208,21 @@ class Track:
                 )
         if not self.references["upper"]["score"] > self.references["lower"]["score"]:
             raise ValueError(f"{where}: field 'references': upper score must exceed lower")
+
+    def regret(self, value: float, interface: str) -> tuple[float, float] | None:
+        """Regret of a mean costed return ``value`` against the optimum interval of
+        ``interface`` (``(optimum lower - value, optimum upper - value)``), or ``None``.
+
+        Example:
+            >>> track = load_track("trapchain-regret")
+            >>> low, high = track.regret(0.5, "measure")
+            >>> 0.43 < low <= high < 0.44
+            True
+        """
+        bounds = self.optimum.get(interface)
+        if not isinstance(bounds, dict):
+            return None
+        return float(bounds["lower"]) - value, float(bounds["upper"]) - value
 
     def normalize(self, value: float) -> float | None:
         """``value`` on the track's normalized scale (0 = lower, 1 = upper reference), or
