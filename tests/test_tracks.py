@@ -1,0 +1,58 @@
+"""Every shipped track: valid, and its stored figures re-derived (solver optima, references)."""
+
+from __future__ import annotations
+
+import pytest
+
+from leaderboard.tracks import available_tracks, load_track
+
+TRACKS = [load_track(name) for name in available_tracks()]
+
+
+@pytest.mark.parametrize("track", TRACKS, ids=lambda t: t.name)
+def test_track_loads_and_its_env_is_registered(track) -> None:  # type: ignore[no-untyped-def]
+    """Each track names a registered id and env kwargs the id accepts."""
+    import gymnasium as gym
+
+    import acnomdp_envs  # noqa: F401
+
+    if "Pong" in track.env_id:
+        pytest.importorskip("ale_py")
+    if "LunarLander" in track.env_id:
+        pytest.importorskip("Box2D")
+    env = gym.make(track.env_id, **track.env_kwargs)
+    env.close()
+    assert track.failure_score <= 0 or track.name.startswith("cartpole")
+
+
+@pytest.mark.parametrize("track", [t for t in TRACKS if t.optimum], ids=lambda t: t.name)
+def test_stored_optimum_is_the_solvers(track) -> None:  # type: ignore[no-untyped-def]
+    """The optimum interval stored in a regret track equals the exact solver's, re-solved."""
+    from acnomdp_envs.tabular import reference_values
+
+    ref = reference_values(track.env_id, **track.env_kwargs)
+    assert track.optimum["measure"]["lower"] == pytest.approx(ref["measure"]["lower"], abs=1e-9)
+    assert track.optimum["measure"]["upper"] == pytest.approx(ref["measure"]["upper"], abs=1e-9)
+    assert track.optimum["macro"]["lower"] == pytest.approx(ref["macro"]["value"], abs=1e-9)
+    gap = (ref["measure"]["upper"] - ref["measure"]["lower"]) / abs(ref["measure"]["lower"])
+    assert gap <= 0.02  # the issue's bound: the optimum is known within 2%
+    assert 0 < ref["measure"]["measurement_rate"] < 1  # measuring sparsely is optimal
+
+
+@pytest.mark.parametrize("track", [t for t in TRACKS if t.references], ids=lambda t: t.name)
+def test_references_are_ordered_and_published_lower_references_match(track) -> None:  # type: ignore[no-untyped-def]
+    """0 < 1 on the normalized scale; a lower reference taken from the published results
+    ("on this track's published episodes") is their best no-training costed mean."""
+    from leaderboard.evaluate import RESULTS_DIR
+    from leaderboard.results import read_results
+
+    assert track.normalize(track.references["lower"]["score"]) == pytest.approx(0.0)
+    assert track.normalize(track.references["upper"]["score"]) == pytest.approx(1.0)
+    if "published episodes" not in track.references["lower"]["how"]:
+        return
+    means = []
+    for entry in ("never-measure", "always-measure", "measure-every-3", "random"):
+        path = RESULTS_DIR / track.name / f"{entry}.jsonl"
+        episodes = read_results(path, track).episodes
+        means.append(sum(r["costed_return"] for r in episodes) / len(episodes))
+    assert track.references["lower"]["score"] == pytest.approx(max(means), abs=0.005)
