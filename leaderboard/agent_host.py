@@ -34,6 +34,7 @@ from leaderboard.channel import (
     encode_reply,
     send_frame,
 )
+from leaderboard.protocol import build_agent, load_agent_class
 
 REASON_CHARS = 500
 
@@ -94,8 +95,6 @@ class _Host:
             observe(reward, terminated, truncated, info)
 
     def handle(self, message: tuple[Any, ...]) -> bool:
-        from leaderboard.protocol import build_agent, load_agent_class
-
         kind = message[0]
         if kind == "close":
             return False

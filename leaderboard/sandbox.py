@@ -426,10 +426,17 @@ class AgentProcess:
         return reply.get("value")
 
     def _action(self, value: Any) -> Any:
-        assert self.action_space is not None
-        action = from_jsonable(value, self.action_space)
+        space = self.action_space
+        assert space is not None
+        if (
+            type(value) is int
+            and type(space) is spaces.Discrete
+            and int(space.start) <= value < int(space.start) + int(space.n)
+        ):
+            return value  # the common case, without gymnasium's generic check
+        action = from_jsonable(value, space)
         try:
-            valid = self.action_space.contains(action)
+            valid = space.contains(action)
         except (TypeError, ValueError):
             valid = False
         if not valid:
