@@ -60,6 +60,27 @@ PROFILES: dict[str, dict[str, Any]] = {
         "total_env_steps": 200_000,
         "dqn": {"eps_decay_steps": 60_000},
     },
+    # The tabular regret tracks (one-hot observations; the CartPole network settings).
+    "TabFrozenLake4x4": {
+        "env_id": "ACNOMDP-FrozenLake4x4-v0",
+        "total_env_steps": 100_000,
+        "dqn": {"eps_decay_steps": 50_000},
+    },
+    "TabFrozenLake8x8": {
+        "env_id": "ACNOMDP-FrozenLake8x8-v0",
+        "total_env_steps": 150_000,
+        "dqn": {"eps_decay_steps": 75_000},
+    },
+    "TabCliffWalking": {
+        "env_id": "ACNOMDP-CliffWalking-v0",
+        "total_env_steps": 150_000,
+        "dqn": {"eps_decay_steps": 75_000},
+    },
+    "TabTrapChain": {
+        "env_id": "ACNOMDP-TrapChain-v0",
+        "total_env_steps": 50_000,
+        "dqn": {"eps_decay_steps": 25_000},
+    },
     "LunarLander": {
         "env_id": "ACNOMDP-LunarLander-v0",
         "total_env_steps": 750_000,
