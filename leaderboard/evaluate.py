@@ -72,7 +72,12 @@ def reference_entries() -> list[dict[str, Any]]:
     return entries
 
 
-def reference_jobs(track: Track, seeds: str = "replay", key_file: str | None = None) -> list[Job]:
+def reference_jobs(
+    track: Track,
+    seeds: str = "replay",
+    key_file: str | None = None,
+    only: Sequence[str] | None = None,
+) -> list[Job]:
     """The shipped reference entries that apply to ``track``.
 
     ``seeds="replay"`` replays the published episodes of each entry (their recorded
@@ -81,6 +86,8 @@ def reference_jobs(track: Track, seeds: str = "replay", key_file: str | None = N
     jobs = []
     for e in reference_entries():
         if track.name not in e.get("tracks", [track.name]):
+            continue
+        if only is not None and e["entry"] not in only:
             continue
         weights = shipped_file(e["weights"]) if e.get("weights") else None
         published = result_path(RESULTS_DIR, track, e["entry"])
@@ -415,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
                 parser.error(f"--only: unknown entries {unknown}; known: {sorted(known)}")
             mode = "secret" if publish else "replay"
             for track in tracks:
-                for job in reference_jobs(track, mode, args.seed_key):
+                for job in reference_jobs(track, mode, args.seed_key, args.only):
                     if args.only is None or job.entry in args.only:
                         job = Job(
                             **{**job.__dict__, "sandbox": sandbox, "retry_interrupted": retry}
