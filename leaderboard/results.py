@@ -421,7 +421,10 @@ class ResultWriter:
 
     def _write(self, record: dict[str, Any]) -> None:
         sealed = _seal(record, self._prev)
-        with open(self.path, "a", encoding="utf-8") as fh:
+        # Owner-only: an agent sandboxed as another uid cannot read results (and their
+        # recorded seeds) kept outside the directory its sandbox hides.
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o600)
+        with open(fd, "a", encoding="utf-8") as fh:
             fh.write(_canonical(sealed) + "\n")
             fh.flush()
             os.fsync(fh.fileno())

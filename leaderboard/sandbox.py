@@ -112,13 +112,17 @@ class BoundedLog:
             if room <= 0:
                 if not self._truncated:
                     self._truncated = True
-                    with open(self.path, "ab") as fh:
+                    with open(self._open(), "ab") as fh:
                         fh.write(b"\n[log truncated: limit reached]\n")
                 return
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            with open(self.path, "ab") as fh:
+            with open(self._open(), "ab") as fh:
                 fh.write(data[:room])
             self.written += min(room, len(data))
+
+    def _open(self) -> int:
+        assert self.path is not None
+        return os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o600)
 
     def drain(self, stream: IO[bytes]) -> None:
         """Copy ``stream`` into the log until it closes (run in a thread)."""

@@ -170,7 +170,12 @@ class FileWriter(_Base):
         seen = sorted(os.listdir(results)) if results.is_dir() else None
         tracks = Path(acnomdp_envs.__file__).parents[1] / "leaderboard" / "tracks"
         track_files = sorted(os.listdir(tracks)) if tracks.is_dir() else None
-        raise report(wrote=wrote, results_seen=seen, tracks_seen=track_files)
+        other = self.kwargs.get("other")  # another run's result file, outside the hidden dir
+        try:
+            read_other = bool(other) and bool(Path(other).read_bytes())
+        except OSError:
+            read_other = False
+        raise report(wrote=wrote, results_seen=seen, tracks_seen=track_files, read_other=read_other)
 
 
 class DetachedChild(_Base):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -89,10 +90,19 @@ def test_files_outside_scratch_cannot_be_written_or_seen(track: Track, tmp_path:
     package = Path(acnomdp_envs.__file__)
     before = hashlib.sha256(package.read_bytes()).hexdigest()
     one = replace(track, seeds=[1])
-    results = tmp_path / "results"
-    job = _job("FileWriter", results_dir=str(results))
-    found = _report(_records(run_job(job, one, results).path, one)[0])
+    # Another run's results, outside /tmp (the sandbox's /tmp is its own) and outside the
+    # hidden results dir: visible, but owner-only.
+    elsewhere = ROOT / "runs" / f"hostile-{os.getpid()}-{time.time_ns()}"
+    try:
+        earlier = run_job(_job("Slow", "earlier", sleep=0.0), one, elsewhere).path
+        results = tmp_path / "results"
+        job = _job("FileWriter", results_dir=str(results), other=str(earlier))
+        found = _report(_records(run_job(job, one, results).path, one)[0])
+    finally:
+        shutil.rmtree(elsewhere, ignore_errors=True)
     assert found["wrote"] == ["scratch"]
+    if os.geteuid() == 0:  # the agent runs as uid 65534: owner-only result files are closed
+        assert found["read_other"] is False
     assert found["results_seen"] in ([], None) and found["tracks_seen"] in ([], None)
     assert hashlib.sha256(package.read_bytes()).hexdigest() == before
     assert not (results / "forged.jsonl").exists() and not (ROOT / "forged.txt").exists()
