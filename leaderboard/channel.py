@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import pickle
-import select
 import socket
 import struct
 import time
@@ -96,32 +95,6 @@ class FrameReader:
         frame = bytes(buf[_LENGTH.size : end])
         del buf[:end]
         return frame
-
-
-def recv_frame(sock: socket.socket, max_bytes: int, timeout_s: float) -> bytes:
-    """One frame from ``sock`` (unbuffered convenience; see :class:`FrameReader`)."""
-    deadline = time.monotonic() + timeout_s
-    head = _recv_exact(sock, _LENGTH.size, deadline)
-    (length,) = _LENGTH.unpack(head)
-    if length > max_bytes:
-        raise ChannelError(f"reply of {length} bytes exceeds the cap of {max_bytes} bytes")
-    return _recv_exact(sock, length, deadline)
-
-
-def _recv_exact(sock: socket.socket, n: int, deadline: float) -> bytes:
-    buf = bytearray()
-    while len(buf) < n:
-        left = deadline - time.monotonic()
-        if left <= 0 or not select.select([sock], [], [], left)[0]:
-            raise TimeoutError
-        try:
-            chunk = sock.recv(n - len(buf))
-        except OSError as e:
-            raise ChannelError(f"channel closed ({e.strerror or e})") from None
-        if not chunk:
-            raise ChannelError("channel closed")
-        buf += chunk
-    return bytes(buf)
 
 
 def nesting_depth(data: bytes, limit: int) -> int:

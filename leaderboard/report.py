@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import html
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -263,8 +264,13 @@ def normalized_text(interval: Interval | None) -> str:
     return str(interval) if interval is not None else "n/a"
 
 
-def references_text(track: Track) -> str:
-    """What 0 and 1 mean on the track's normalized scale."""
+def _md_long(value: Any) -> str:
+    return md(value, 300)
+
+
+def references_text(track: Track, escape: Callable[[Any], str] = _md_long) -> str:
+    """What 0 and 1 mean on the track's normalized scale (``escape`` makes the track's
+    strings safe for the output format: :func:`md` or ``html.escape``)."""
     if not track.references:
         return (
             "Normalized score: n/a (this track stores no reference scores: 0 = the best "
@@ -272,24 +278,31 @@ def references_text(track: Track) -> str:
         )
     low, high = track.references["lower"], track.references["upper"]
     return (
-        f"Normalized score (of the costed mean): 0 = {md(low['score'])} ({md(low['how'], 300)}), "
-        f"1 = {md(high['score'])} ({md(high['how'], 300)})."
+        f"Normalized score (of the costed mean): 0 = {escape(low['score'])} "
+        f"({escape(low['how'])}), 1 = {escape(high['score'])} ({escape(high['how'])})."
     )
 
 
-def methods_table(track: Track, summaries: list[EntrySummary]) -> list[str]:
-    """The Markdown rows ranking methods over their runs."""
-    lines = [
-        "Methods (IQM and mean over runs x episodes; 95% stratified-bootstrap intervals "
-        "resample runs within each episode):",
-        "",
-        "| rank | method | runs | costed return IQM [95% CI] | costed mean [95% CI] | "
-        f"normalized [95% CI] | success | P(better than {REFERENCE_ENTRY}) |"
-        + (" regret vs optimum (normalized) |" if track.optimum else ""),
-        "|---|---|---|---|---|---|---|---|" + ("---|" if track.optimum else ""),
-    ]
+METHODS_CAPTION = (
+    "Methods (IQM and mean over runs x episodes; 95% stratified-bootstrap intervals "
+    "resample runs within each episode):"
+)
+
+
+def method_rows(track: Track, summaries: list[EntrySummary]) -> tuple[list[str], list[list[str]]]:
+    """The methods table as plain-text cells: ``(header, rows)``, best method first."""
+    header = [
+        "rank",
+        "method",
+        "runs",
+        "costed return IQM [95% CI]",
+        "costed mean [95% CI]",
+        "normalized [95% CI]",
+        "success",
+        f"P(better than {REFERENCE_ENTRY})",
+    ] + (["regret vs optimum (normalized)"] if track.optimum else [])
+    rows = []
     for rank, m in enumerate(method_summaries(track, summaries), 1):
-        name = m.method + (f" ({m.label})" if m.label else "")
         cells = [m.stats["iqm"], m.stats["mean"], m.normalized, m.improvement]
         if len(m.runs) == 1:  # no interval over runs from a single run
             texts = [f"{c.estimate:.2f} (1 run)" if c else "n/a" for c in cells]
@@ -297,15 +310,26 @@ def methods_table(track: Track, summaries: list[EntrySummary]) -> list[str]:
             texts = [str(c) if c else "n/a" for c in cells]
         if m.improvement is None:
             texts[3] = "-"
-        lines.append(
-            f"| {rank} | {md(name)} | {len(m.runs)} | {texts[0]} | {texts[1]} | {texts[2]} | "
-            f"{100 * m.success_rate:.0f}% | {texts[3]} |"
-            + (
-                f" {regret_text(track, m.runs[0].interface, m.stats['mean'].estimate)} |"
-                if track.optimum
-                else ""
-            )
-        )
+        row = [
+            str(rank),
+            m.method + (f" ({m.label})" if m.label else ""),
+            str(len(m.runs)),
+            *texts[:3],
+            f"{100 * m.success_rate:.0f}%",
+            texts[3],
+        ]
+        if track.optimum:
+            row.append(regret_text(track, m.runs[0].interface, m.stats["mean"].estimate))
+        rows.append(row)
+    return header, rows
+
+
+def methods_table(track: Track, summaries: list[EntrySummary]) -> list[str]:
+    """The Markdown lines ranking methods over their runs."""
+    header, rows = method_rows(track, summaries)
+    lines = [METHODS_CAPTION, "", "| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+    # Only the method name comes from result files; the other cells are our figures.
+    lines += ["| " + " | ".join([row[0], md(row[1]), *row[2:]]) + " |" for row in rows]
     return lines
 
 
@@ -528,21 +552,15 @@ def _svg_profile(summaries: list[EntrySummary]) -> str:
     return "\n".join(parts)
 
 
-def _plain(markdown_text: str) -> str:
-    """Markdown from :func:`md` back to plain text (for HTML, which escapes it itself)."""
-    return html.unescape(re.sub(r"\\(.)", r"\1", markdown_text))
-
-
 def _html_methods(track: Track, summaries: list[EntrySummary]) -> str:
-    """The methods table as HTML (cells from the Markdown rows, unescaped then escaped)."""
-    rows = methods_table(track, summaries)[2:]
-    header = [c.strip() for c in rows[0].strip("|").split("|")]
-    out = [f'<table class="methods" id="methods-{html.escape(track.name)}"><thead><tr>']
-    out += [f"<th>{html.escape(h)}</th>" for h in header]
+    """The methods table as HTML."""
+    esc = html.escape
+    header, rows = method_rows(track, summaries)
+    out = [f'<table class="methods" id="methods-{esc(track.name)}"><thead><tr>']
+    out += [f"<th>{esc(h)}</th>" for h in header]
     out.append("</tr></thead><tbody>")
-    for row in rows[2:]:
-        cells = [_plain(c.strip()) for c in row.strip("|").split(" | ")]
-        out.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
+    for row in rows:
+        out.append("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>")
     out.append("</tbody></table>")
     return "".join(out)
 
@@ -558,7 +576,7 @@ def html_page(tracks: list[tuple[Track, list[EntrySummary], list[str]]]) -> str:
         if not ranked:
             body.append("<p><em>No complete entries on this track yet.</em></p>")
         else:
-            body.append(f"<p>{esc(_plain(references_text(track)))}</p>")
+            body.append(f"<p>{references_text(track, lambda v: esc(str(v)))}</p>")
             body.append(_html_methods(track, summaries))
             body.append("<p>Runs (one row per result file):</p>")
             body.append(f'<table class="leaderboard" id="table-{esc(track.name)}">')

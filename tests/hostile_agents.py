@@ -91,15 +91,7 @@ SANDBOX_ENV = {
 
 
 def network_reachable() -> bool:
-    """Whether any network interface but loopback is up (no network namespace)."""
-    try:
-        names = os.listdir("/sys/class/net")
-    except OSError:
-        return False
-    return any(n != "lo" for n in names) and socket.gethostname() != "localhost" and _connects()
-
-
-def _connects() -> bool:
+    """Whether a TCP connection out of the sandbox gets anywhere (no network namespace)."""
     try:
         socket.create_connection(("1.1.1.1", 53), timeout=1).close()
         return True
