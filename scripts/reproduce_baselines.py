@@ -56,7 +56,7 @@ PROFILES: dict[str, dict[str, Any]] = {
     # The cartpole-sticky track (docs/TRACKS.md): sticky controls p = 0.1, c = 2.0.
     "CartPoleSticky": {
         "env_id": "ACNOMDP-CartPole-v0",
-        "env_kwargs": {"cost": 2.0, "time_limit": 200, "sticky_actions": 0.1},
+        "track": "cartpole-sticky",
         "total_env_steps": 200_000,
         "dqn": {"eps_decay_steps": 60_000},
     },
@@ -86,6 +86,15 @@ PROFILES: dict[str, dict[str, Any]] = {
         "total_env_steps": 750_000,
         "dqn": {},  # the paper's budget (750k, here env steps) and epsilon decay (569.5k)
     },
+    # The lunarlander-wind-defer track (docs/TRACKS.md): LunarLander's wind and
+    # turbulence, the extrinsic reward of unmeasured steps deferred; the paper's budget.
+    # ``track``: the env settings are read from the track file (one source of truth).
+    "LunarLanderWindDefer": {
+        "env_id": "ACNOMDP-LunarLander-v0",
+        "track": "lunarlander-wind-defer",
+        "total_env_steps": 750_000,
+        "dqn": {},
+    },
 }
 
 #: Greedy validation (seeds disjoint from training and evaluation) every ``interval``
@@ -99,6 +108,18 @@ TARGETS: dict[tuple[str, str], dict[str, Any]] = {
     ("Acrobot", "dmsoa"): {"costed": ">=-85", "length": "<=90"},
     ("Acrobot", "osmboa"): {"costed": ">=-112"},
 }
+
+
+def profile_env_kwargs(profile: dict[str, Any]) -> dict[str, Any]:
+    """The env settings a profile trains on: its track's (``track``) or its own."""
+    if "track" in profile:
+        from leaderboard.tracks import load_track
+
+        track = load_track(profile["track"])
+        if track.env_id != profile["env_id"]:
+            raise ValueError(f"profile env_id {profile['env_id']!r} != track's {track.env_id!r}")
+        return dict(track.env_kwargs)
+    return dict(profile.get("env_kwargs", {}))
 
 
 def run_dir(task: str, agent: str, seed: int, results: Path = RESULTS) -> Path:
@@ -135,7 +156,7 @@ def run_one(
         seed=seed,
         total_env_steps=total_env_steps or profile["total_env_steps"],
         out_dir=str(out),
-        env_kwargs={**run.env_kwargs, **profile.get("env_kwargs", {})},
+        env_kwargs={**run.env_kwargs, **profile_env_kwargs(profile)},
         progress=False,
         checkpoint_interval=20_000,
         validation_interval=VALIDATION["interval"],
