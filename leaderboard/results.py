@@ -217,6 +217,8 @@ class ResultFile:
         started: Episodes that started and have no end record yet (interrupted).
         complete: A ``close`` record ends the file and every track episode is in it.
         retried: How many interrupted episodes were replayed (``--retry-interrupted``).
+        to_replay: Interrupted episodes a ``resume`` record marks for a replay that has
+            not started yet (an --retry-interrupted run killed early, or an env error).
     """
 
     path: Path
@@ -225,6 +227,7 @@ class ResultFile:
     started: set[tuple[int, int]] = field(default_factory=set)
     complete: bool = False
     retried: int = 0
+    to_replay: set[tuple[int, int]] = field(default_factory=set)
     last_sha256: str = GENESIS
 
     @property
@@ -327,6 +330,7 @@ def read_results(path: str | Path, track: Track | None = None) -> ResultFile:
             result.complete = True
         else:
             raise ResultFileError(f"{where}: unknown record type {kind[:40]!r}")
+    result.to_replay = retry
     return result
 
 

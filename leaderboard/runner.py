@@ -4,7 +4,8 @@ One job is one entry on one track. The job refuses to start (leaving no file beh
 unless its agent can be loaded and built in the sandbox; after that nothing the agent
 does ends the job: every raise, hang, death, protocol violation, invalid action and
 limit hit fails that episode with its reason, and the next episode gets a fresh
-agent process.
+agent process. What the env raises on a valid action is not the agent's: it stops the
+job with :class:`EnvError` and the episode is replayed by the next run.
 """
 
 from __future__ import annotations
@@ -47,7 +48,12 @@ INTERRUPTED = "interrupted: the evaluation stopped during this episode"
 
 
 class EnvError(RuntimeError):
-    """The environment (not the agent) failed: a harness or env bug; the job stops."""
+    """The environment (not the agent) failed: a harness or env bug; the job stops.
+
+    The episode it happened in is not scored: it is left interrupted and marked for a
+    replay (a ``resume`` record), so the next run of the job -- once the env is fixed --
+    plays it again instead of failing it as an agent's interruption.
+    """
 
 
 @dataclass(frozen=True)
@@ -188,6 +194,10 @@ def failed_record(
     }
 
 
+def _env_error(env: gym.Env[Any, Any], call: str, error: Exception) -> EnvError:
+    return EnvError(f"{env.spec.id if env.spec else env}: {call} raised {error!r}")
+
+
 def play_episode(
     env: gym.Env[Any, Any],
     agent: AgentProcess,
@@ -196,15 +206,25 @@ def play_episode(
 ) -> EpisodeGroundTruth:
     """One episode, one round trip per decision: the agent sees only the observation,
     the reward paid, the done flags and the agent-visible info -- and a seed of its own,
-    never the env's."""
+    never the env's.
+
+    Whose fault a failure is: every action is checked against the action space as it
+    comes back from the agent (:class:`~leaderboard.sandbox.AgentProcess`), so an
+    invalid one is the agent's (:class:`~leaderboard.sandbox.AgentFailure`); whatever
+    ``env.reset`` or ``env.step`` raises on a valid action is the env's
+    (:class:`EnvError`), whatever its type -- a ``ValueError`` included.
+    """
     start = time.perf_counter()
-    obs, info = env.reset(seed=seeds[0])
+    try:
+        obs, info = env.reset(seed=seeds[0])
+    except Exception as e:  # before the agent's first action: the env's failure
+        raise _env_error(env, "env.reset", e) from e
     action = agent.start(seeds[1], obs)
     while True:
         try:
             obs, reward, terminated, truncated, info = env.step(action)
-        except Exception as e:  # the action was checked: this is the env's failure
-            raise EnvError(f"{env.spec.id if env.spec else env}: env.step raised {e!r}") from e
+        except Exception as e:  # the action was checked against the space: the env's failure
+            raise _env_error(env, "env.step", e) from e
         if terminated or truncated:
             agent.end(float(reward), bool(terminated), bool(truncated), info)
             break
@@ -403,6 +423,9 @@ def _run(
                         agent.kill()
                     agent = None
                     report.failed += 1
+                except EnvError:
+                    writer.resume([key])  # not the agent's: replayed by the next run
+                    raise
                 writer.finish(record)
                 report.played += 1
                 if progress is not None:
@@ -423,9 +446,11 @@ def _run(
 def _settle_interrupted(writer: ResultWriter, job: Job, seeds: SeedSource) -> None:
     """Episodes that started and never finished: failed, or replayed if asked."""
     existing = writer.existing
-    if existing is None or not existing.started:
+    if existing is None:
         return
-    interrupted = sorted(existing.started)
+    interrupted = sorted(existing.started - existing.to_replay)  # to_replay: env errors
+    if not interrupted:
+        return
     if job.retry_interrupted:
         writer.resume(interrupted)
         return

@@ -7,16 +7,19 @@ import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 from leaderboard import stats
 from leaderboard.evaluate import build, main
 from leaderboard.results import ResultFileError, ResultWriter, read_results
-from leaderboard.runner import Job, JobReport, SeedPlan, result_path, run_job
+from leaderboard.runner import EnvError, Job, JobReport, SeedPlan, result_path, run_job
 from leaderboard.tracks import Track, load_track
 from tests.leaderboard_agents import UNMEASURED_INFO_KEYS
 from tests.sandbox_marks import needs_sandbox
@@ -72,6 +75,92 @@ def test_failures_are_recorded_and_the_evaluation_goes_on(track: Track, tmp_path
         failed = next(r for r in records if r["status"] == "failed")
         assert reason in failed["reason"], (entry, failed["reason"])
         assert "costed_return" not in failed
+
+
+class _BuggyStep(gym.Wrapper[Any, Any, Any, Any]):
+    """An env bug: ``step`` raises ``ValueError`` on a valid action at step 5 of the
+    episode that resets with seed ``bad_seed`` (the first reset when ``None``)."""
+
+    fixed = False  # the bug's fix, for the rerun
+
+    def __init__(self, env: gym.Env[Any, Any], bad_seed: int | None = None) -> None:
+        super().__init__(env)
+        self.bad_seed, self.t, self.bad = bad_seed, 0, False
+
+    def reset(self, **kwargs: Any) -> Any:
+        self.t = 0
+        self.bad = not self.fixed and kwargs.get("seed") in (self.bad_seed, None)
+        return self.env.reset(**kwargs)
+
+    def step(self, action: Any) -> Any:
+        self.t += 1
+        if self.bad and self.t == 5:
+            assert self.action_space.contains(action)
+            raise ValueError("env bug: the physics went NaN")
+        return self.env.step(action)
+
+
+BUGGY_ID = "ACNOMDPTest/BuggyStep-v0"
+
+
+@pytest.fixture
+def buggy_track(track: Track) -> Iterator[Track]:
+    """``track`` on a CartPole whose ``step`` raises ``ValueError`` on episode 2's valid
+    action (registered for the test; the public seeds of episode 2 are known)."""
+    from leaderboard.seeds import PublicSeeds
+
+    one = replace(track, env_id=BUGGY_ID)
+    bad_seed = PublicSeeds(one.sha256).episode(2, 0)[0]
+
+    def make(**kwargs: Any) -> gym.Env[Any, Any]:
+        return _BuggyStep(gym.make(track.env_id, **kwargs), bad_seed)
+
+    gym.register(BUGGY_ID, entry_point=make)
+    yield one
+    del gym.registry[BUGGY_ID]
+
+
+@needs_sandbox
+def test_env_errors_are_not_the_agents_failure(
+    buggy_track: Track, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A ``ValueError`` raised inside ``env.step`` on a valid action stops the job with
+    ``EnvError``; the episode is not scored as the agent's failure but replayed next run."""
+    job = Job("lean", f"{LEAN}:LeanAgent", seeds=SeedPlan(mode="public"))
+    with pytest.raises(EnvError, match=r"env\.step raised ValueError"):
+        run_job(job, buggy_track, tmp_path)
+    path = result_path(tmp_path, buggy_track, "lean")
+    before = read_results(path, buggy_track)
+    assert [r["status"] for r in before.episodes] == ["ok"]
+    assert before.started == before.to_replay == {(2, 0)}
+    monkeypatch.setattr(_BuggyStep, "fixed", True)
+    after = read_results(run_job(job, buggy_track, tmp_path).path, buggy_track)
+    assert after.complete and after.retried == 1
+    assert {r["seed"]: r["status"] for r in after.episodes} == {1: "ok", 2: "ok", 3: "ok"}
+
+
+@needs_sandbox
+def test_invalid_actions_stay_the_agents_failure(buggy_track: Track, tmp_path: Path) -> None:
+    """An invalid action is checked against the space before ``env.step``: on the buggy
+    env too it fails the agent's episode (scored), never reaching the env."""
+    job = Job("invalid", f"{AGENTS}:InvalidAgent", seeds=SeedPlan(mode="public"))
+    records = _episodes(run_job(job, buggy_track, tmp_path))
+    assert {r["seed"]: r["status"] for r in records} == {1: "ok", 2: "failed", 3: "ok"}
+    failed = next(r for r in records if r["status"] == "failed")
+    assert "invalid action: 99 is not in the action space" in failed["reason"]
+
+
+def test_env_reset_errors_are_env_errors(track: Track, tmp_path: Path) -> None:
+    """``env.reset`` raising is the env's failure too, before any agent action."""
+    from leaderboard import runner
+
+    class BrokenReset(gym.Wrapper[Any, Any, Any, Any]):
+        def reset(self, **kwargs: Any) -> Any:
+            raise ValueError("env bug at reset")
+
+    env = BrokenReset(gym.make(track.env_id))
+    with pytest.raises(EnvError, match=r"env\.reset raised ValueError"):
+        runner.play_episode(env, None, (0, 0), 10.0)  # type: ignore[arg-type]
 
 
 @needs_sandbox
