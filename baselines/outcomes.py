@@ -1,12 +1,17 @@
-"""Per-task success for the training logs, by the leaderboard's own rules.
+"""Per-task success for the training logs, by the rules the leaderboard's tracks use.
 
 The paper counts LunarLander *landings*; every task gets the success rule its
-leaderboard track uses (``leaderboard.tracks.is_success``, read from the env-side
-ground truth, never from the agent's view), so training logs, baseline tables and the
-leaderboard count success the same way:
+leaderboard track names (``"success"`` in ``leaderboard/tracks/*.json``), read from the
+env-side ground truth, never from the agent's view, so training logs, baseline tables
+and the leaderboard count success the same way:
 
 * LunarLander: ``landed`` (terminated on the +100 landing reward; a crash ends on -100);
 * CartPole: ``survive_time_limit``; Acrobot: ``reach_goal``; Pong: ``positive_return``.
+
+The rules themselves (:func:`is_success`) are the harness's; training does not import
+them from it: :func:`success_rule` builds the rule of a task once and it is *passed*
+to :class:`~baselines.train.Trainer` and :func:`~baselines.train.evaluate`
+(``success=``), which call it on every finished episode's ground truth.
 
 Example:
     >>> import gymnasium as gym
@@ -17,14 +22,21 @@ Example:
     >>> while not done:
     ...     *_, terminated, truncated, _ = env.step(1)
     ...     done = terminated or truncated
-    >>> success("ACNOMDP-CartPole-v0", env.get_wrapper_attr("ground_truth"))
+    >>> rule = success_rule("ACNOMDP-CartPole-v0")
+    >>> rule(env.get_wrapper_attr("ground_truth"))
     False
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
+
 from acnomdp_envs.accounting import EpisodeGroundTruth
 from leaderboard.tracks import is_success
+
+#: ``ground truth -> succeeded?`` (``None``: the task has no success rule).
+SuccessRule = Callable[[EpisodeGroundTruth], "bool | None"]
 
 #: Task -> the success rule of its leaderboard track (``leaderboard/tracks/*.json``).
 TASK_RULES = {
@@ -40,7 +52,22 @@ def task_name(env_id: str) -> str:
     return env_id.split(":")[-1].removeprefix("ACNOMDP-").rsplit("-v", 1)[0]
 
 
+def _no_rule(gt: EpisodeGroundTruth) -> bool | None:
+    return None
+
+
+def success_rule(env_id: str) -> SuccessRule:
+    """The success rule of ``env_id``'s task, as a function of an episode's ground
+    truth (one that answers ``None`` for a task without a rule).
+
+    Example:
+        >>> success_rule("ACNOMDP-Breakout-v0")(None) is None
+        True
+    """
+    rule = TASK_RULES.get(task_name(env_id))
+    return _no_rule if rule is None else partial(is_success, rule)
+
+
 def success(env_id: str, gt: EpisodeGroundTruth) -> bool | None:
     """Whether the finished episode succeeded (``None``: no rule for this task)."""
-    rule = TASK_RULES.get(task_name(env_id))
-    return None if rule is None else is_success(rule, gt)
+    return success_rule(env_id)(gt)

@@ -9,7 +9,8 @@ Output (``--out-dir``, default ``runs/<env>/<agent>/seed<N>``):
 
 * ``episodes.jsonl``: one line per training episode -- costed return, true extrinsic
   return, length (env steps), measurements, decisions, cumulative env steps and
-  decisions, success (`baselines.outcomes`: landed, balanced, swung up, won), epsilon,
+  decisions, success (the task's rule, `baselines.outcomes`: landed, balanced, swung up,
+  won; or the ``success`` passed to :class:`Trainer`), epsilon,
   mean loss;
 * ``train.jsonl``: every ``log_interval`` env steps -- updates, mean loss, epsilon,
   env steps/s;
@@ -37,7 +38,6 @@ import random
 import sys
 import textwrap
 import time
-from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -47,6 +47,16 @@ import numpy as np
 import torch
 
 import acnomdp_envs  # noqa: F401  (registers the ids)
+from acnomdp_envs.accounting import EpisodeGroundTruth
+from baselines.callbacks import (
+    Callback,
+    CheckpointEvery,
+    EpisodeLog,
+    ProgressBar,
+    StopAt,
+    TrainLog,
+    ValidateEvery,
+)
 from baselines.config import (
     DQNConfig,
     RunConfig,
@@ -60,7 +70,7 @@ from baselines.configs import get_config
 from baselines.dmsoa import DMSOA
 from baselines.dqn import DQNAgent
 from baselines.osmboa import OSMBOA
-from baselines.outcomes import success
+from baselines.outcomes import SuccessRule, success_rule
 from baselines.replay import NStepAccumulator, ReplayBuffer
 
 AGENTS: dict[str, type[DQNAgent]] = {"osmboa": OSMBOA, "dmsoa": DMSOA}
@@ -205,14 +215,17 @@ def evaluate(
     episodes: int,
     record: bool = True,
     seeds: Callable[[int, int], int] = eval_seed,
+    success: SuccessRule | None = None,
 ) -> dict[str, Any]:
     """Greedy episodes of saved ``weights`` through the leaderboard protocol.
 
     A fresh agent is built from the env's spaces and ``load``-ed, exactly as the
     leaderboard would; the ground truth is read from the env side for scoring.
     ``seeds(run.seed, i)`` is the reset seed of episode ``i`` (:func:`eval_seed`;
-    validation uses :func:`validation_seed`).
+    validation uses :func:`validation_seed`). ``success`` decides each episode's success
+    from its ground truth (default: the task's rule, :func:`~baselines.outcomes.success_rule`).
     """
+    success = success_rule(run.env_id) if success is None else success
     env = make_env(run)
     cls = AGENTS[run.agent]
     agent = cls(env.observation_space, env.action_space)
@@ -233,7 +246,7 @@ def evaluate(
             "measurements": gt.measurements,
             "decisions": gt.decisions,
             "terminated": gt.terminated,
-            "success": success(run.env_id, gt),
+            "success": success(gt),
         }
         if record:
             row["step_measured"] = [int(m) for m in gt.step_measured]
@@ -287,8 +300,11 @@ class Trainer:
         (True, True)
     """
 
-    def __init__(self, run: RunConfig, dqn: DQNConfig) -> None:
+    def __init__(self, run: RunConfig, dqn: DQNConfig, success: SuccessRule | None = None) -> None:
         self.run, self.dqn = run, dqn
+        #: ground truth -> success, for the logs and evaluations (default: the task's
+        #: leaderboard rule, :func:`~baselines.outcomes.success_rule`).
+        self.success = success_rule(run.env_id) if success is None else success
         self.out = Path(run.out_dir) if run.out_dir else default_out_dir(run)
         self.out.mkdir(parents=True, exist_ok=True)
         torch.set_num_threads(run.torch_threads)
@@ -314,7 +330,8 @@ class Trainer:
         self.env_steps = self.decisions = self.transitions = self.episodes = 0
         self.next_checkpoint = run.checkpoint_interval
         self.learning_resumes_at = dqn.learning_starts  # later after a replay-less resume
-        self.next_log = run.log_interval
+        self.epsilon = dqn.eps_start  # the exploration rate of the latest decision
+        self.t_start = time.perf_counter()
         self.train_seconds = 0.0
         if run.validation_interval < 0 or run.validation_episodes < 1:
             raise ValueError(
@@ -417,136 +434,126 @@ class Trainer:
                     if json.loads(line)["env_steps"] <= self.env_steps
                 ]
                 path.write_text("".join(keep))
-        self.next_log = (self.env_steps // self.run.log_interval + 1) * self.run.log_interval
         return True
 
     # ----------------------------------------------------------------- loop
+    def callbacks(self, stop_at: int | None = None) -> list[Callback]:
+        """The run's hooks, in calling order: logs, progress bar, validation, checkpoints
+        (and a simulated kill at ``stop_at`` env steps, for tests)."""
+        run = self.run
+        hooks: list[Callback] = [] if stop_at is None else [StopAt(stop_at)]
+        hooks += [EpisodeLog(), TrainLog(run.log_interval)]
+        if run.progress:
+            hooks.append(ProgressBar())
+        if run.validation_interval:
+            hooks.append(ValidateEvery(run.validation_interval))
+        hooks.append(CheckpointEvery(run.checkpoint_interval))
+        return hooks
+
     def train(
-        self, resume: bool | str | Path = False, stop_at: int | None = None
+        self,
+        resume: bool | str | Path = False,
+        stop_at: int | None = None,
+        callbacks: list[Callback] | None = None,
     ) -> dict[str, Any]:
         """Run to ``total_env_steps``; ``stop_at`` simulates a kill (for tests).
 
         ``resume=True`` continues from ``checkpoint.pt`` if there is one; a path
-        continues from that checkpoint file (full or compact).
+        continues from that checkpoint file (full or compact). ``callbacks`` run after
+        the run's own (:meth:`callbacks`).
         """
-        run, dqn, agent, env, replay = self.run, self.dqn, self.agent, self.env, self.replay
         path = None if isinstance(resume, bool) else Path(resume)
         if not (resume and self.load_checkpoint(path)):
             for name in ("episodes.jsonl", "train.jsonl", "validation.jsonl", "best.pt"):
                 (self.out / name).unlink(missing_ok=True)
-        log = (self.out / "episodes.jsonl").open("a")
-        train_log = (self.out / "train.jsonl").open("a")
-        window_losses: list[float] = []
-        recent: deque[dict[str, Any]] = deque(maxlen=20)
-        bar = None
-        if run.progress:
-            from tqdm import tqdm
-
-            bar = tqdm(
-                total=run.total_env_steps,
-                initial=self.env_steps,
-                unit="step",
-                desc=f"{run.agent} {run.env_id} s{run.seed}",
-                mininterval=1.0,
-                dynamic_ncols=True,
-            )
-        t_start = time.perf_counter() - self.train_seconds
-        updates_per = dqn.gradient_steps
-        while self.env_steps < run.total_env_steps:
-            obs, info = env.reset(seed=episode_seed(run.seed, self.episodes))
-            x = agent.pipeline.reset(obs)
-            x_id = replay.observe(x, first=True)
-            losses: list[float] = []
-            start_steps = self.env_steps
-            done = False
-            while not done and self.env_steps < run.total_env_steps:
-                if stop_at is not None and self.env_steps >= stop_at:
-                    log.close()
-                    train_log.close()
-                    return {"stopped_at": self.env_steps}
-                epsilon = linear(dqn.eps_start, dqn.eps_final, dqn.eps_decay_steps, self.env_steps)
-                action, stored = agent.explore(x, epsilon)
-                obs, reward, terminated, truncated, info = env.step(action)
-                next_x = agent.pipeline(obs)
-                next_id = replay.observe(next_x)
-                r, d = agent.transition(float(reward), info)
-                self.nstep.push(x_id, stored, r, d, next_id, terminated, truncated)
-                self.env_steps += int(info["env_steps"])
-                self.decisions += 1
-                self.transitions += 1
-                x, x_id = next_x, next_id
-                done = terminated or truncated
-                if (
-                    self.env_steps >= self.learning_resumes_at
-                    and self.transitions % dqn.train_freq == 0
-                    and len(replay) >= dqn.batch_size
-                ):
-                    beta = linear(dqn.per_beta0, 1.0, dqn.per_beta_steps, self.env_steps)
-                    for _ in range(updates_per):
-                        batch = replay.sample(dqn.batch_size, beta)
-                        td, loss = agent.learn(batch)
-                        replay.update_priorities(batch.indices, td)
-                        losses.append(loss)
-                        window_losses.append(loss)
-                if self.env_steps >= self.next_log:
-                    self.next_log += run.log_interval
-                    elapsed = time.perf_counter() - t_start
-                    entry = {
-                        "env_steps": self.env_steps,
-                        "decisions": self.decisions,
-                        "updates": next(iter(agent.values.values())).updates,
-                        "loss": float(np.mean(window_losses)) if window_losses else None,
-                        "epsilon": round(epsilon, 4),
-                        "env_steps_per_s": round(self.env_steps / max(elapsed, 1e-9), 1),
-                    }
-                    train_log.write(json.dumps(entry) + "\n")
-                    train_log.flush()
-                    window_losses = []
-            if not done:  # the budget ran out mid-episode: not logged
-                self.nstep.clear()
-                break
-            gt = env.get_wrapper_attr("ground_truth")
-            row = {
-                "episode": self.episodes,
-                "env_steps": self.env_steps,
-                "decisions_total": self.decisions,
-                "costed_return": round(gt.costed_return, 4),
-                "extrinsic_return": round(gt.extrinsic_return, 4),
-                "length": gt.env_steps,
-                "measurements": gt.measurements,
-                "decisions": gt.decisions,
-                "success": success(run.env_id, gt),
-                "epsilon": round(epsilon, 4),
-                "loss": round(float(np.mean(losses)), 6) if losses else None,
-            }
-            log.write(json.dumps(row, separators=(",", ":")) + "\n")
-            log.flush()
-            recent.append(row)
-            self.episodes += 1
-            self.train_seconds = time.perf_counter() - t_start
-            if bar is not None:
-                bar.update(self.env_steps - start_steps)
-                stats = episode_stats(list(recent))
-                bar.set_postfix(
-                    ep=self.episodes,
-                    R=f"{stats['mean_costed_return']:.1f}",
-                    len=f"{stats['mean_length']:.0f}",
-                    unmeas_per_meas=f"{stats['unmeasured_per_measured']:.2f}",
-                    eps=f"{epsilon:.2f}",
-                    refresh=False,
-                )
-            if run.validation_interval and self.env_steps >= self.next_validation:
-                self.next_validation = self.env_steps + run.validation_interval
-                self.validate()
-            if self.env_steps >= self.next_checkpoint:
-                self.next_checkpoint = self.env_steps + run.checkpoint_interval
-                self.save_checkpoint()
-        log.close()
-        train_log.close()
-        if bar is not None:
-            bar.close()
-        self.train_seconds = time.perf_counter() - t_start
+        hooks = self.callbacks(stop_at) + list(callbacks or [])
+        self.t_start = time.perf_counter() - self.train_seconds
+        for hook in hooks:
+            hook.on_start(self)
+        stopped = False
+        while self.env_steps < self.run.total_env_steps and not stopped:
+            stopped = self._episode(hooks)
+        for hook in hooks:
+            hook.on_end(self)
+        if stopped:
+            return {"stopped_at": self.env_steps}
+        self.train_seconds = self.elapsed()
         return self.finish()
+
+    def _episode(self, hooks: list[Callback]) -> bool:
+        """Play one training episode, learning as it goes; ``True``: a hook stopped it."""
+        run, dqn, agent, env, replay = self.run, self.dqn, self.agent, self.env, self.replay
+        obs, info = env.reset(seed=episode_seed(run.seed, self.episodes))
+        x = agent.pipeline.reset(obs)
+        x_id = replay.observe(x, first=True)
+        losses: list[float] = []
+        done = False
+        while not done and self.env_steps < run.total_env_steps:
+            if not all(hook.keep_going(self) for hook in hooks):
+                return True
+            self.epsilon = linear(dqn.eps_start, dqn.eps_final, dqn.eps_decay_steps, self.env_steps)
+            action, stored = agent.explore(x, self.epsilon)
+            obs, reward, terminated, truncated, info = env.step(action)
+            next_x = agent.pipeline(obs)
+            next_id = replay.observe(next_x)
+            r, d = agent.transition(float(reward), info)
+            self.nstep.push(x_id, stored, r, d, next_id, terminated, truncated)
+            self.env_steps += int(info["env_steps"])
+            self.decisions += 1
+            self.transitions += 1
+            x, x_id = next_x, next_id
+            done = terminated or truncated
+            step_losses = self._learn()
+            losses += step_losses
+            for hook in hooks:
+                hook.on_step(self, step_losses)
+        if not done:  # the budget ran out mid-episode: not logged
+            self.nstep.clear()
+            return False
+        row = self._episode_row(env.get_wrapper_attr("ground_truth"), losses)
+        self.episodes += 1
+        self.train_seconds = self.elapsed()
+        for hook in hooks:
+            hook.on_episode(self, row)
+        return False
+
+    def _learn(self) -> list[float]:
+        """The updates due after this decision (``gradient_steps`` of them), their losses."""
+        dqn, replay = self.dqn, self.replay
+        if not (
+            self.env_steps >= self.learning_resumes_at
+            and self.transitions % dqn.train_freq == 0
+            and len(replay) >= dqn.batch_size
+        ):
+            return []
+        beta = linear(dqn.per_beta0, 1.0, dqn.per_beta_steps, self.env_steps)
+        losses = []
+        for _ in range(dqn.gradient_steps):
+            batch = replay.sample(dqn.batch_size, beta)
+            td, loss = self.agent.learn(batch)
+            replay.update_priorities(batch.indices, td)
+            losses.append(loss)
+        return losses
+
+    def _episode_row(self, gt: EpisodeGroundTruth, losses: list[float]) -> dict[str, Any]:
+        """The ``episodes.jsonl`` line of the episode that just ended."""
+        return {
+            "episode": self.episodes,
+            "env_steps": self.env_steps,
+            "decisions_total": self.decisions,
+            "costed_return": round(gt.costed_return, 4),
+            "extrinsic_return": round(gt.extrinsic_return, 4),
+            "length": gt.env_steps,
+            "measurements": gt.measurements,
+            "decisions": gt.decisions,
+            "success": self.success(gt),
+            "epsilon": round(self.epsilon, 4),
+            "loss": round(float(np.mean(losses)), 6) if losses else None,
+        }
+
+    def elapsed(self) -> float:
+        """Seconds of training so far (across resumes)."""
+        return time.perf_counter() - self.t_start
 
     def validate(self) -> None:
         """Greedy validation of the current weights; keep them as ``best.pt`` if best.
@@ -557,7 +564,12 @@ class Trainer:
         candidate = self.out / "candidate.pt"
         self.agent.save(candidate)
         result = evaluate(
-            self.run, candidate, self.run.validation_episodes, record=False, seeds=validation_seed
+            self.run,
+            candidate,
+            self.run.validation_episodes,
+            record=False,
+            seeds=validation_seed,
+            success=self.success,
         )
         score = result["mean_costed_return"]
         best = self.best_validation is None or score > self.best_validation
@@ -584,11 +596,13 @@ class Trainer:
         weights = self.out / "weights.pt"
         self.agent.save(weights)
         rows = [json.loads(line) for line in (self.out / "episodes.jsonl").open()]
-        evaluation = evaluate(self.run, weights, self.run.eval_episodes)
+        evaluation = evaluate(self.run, weights, self.run.eval_episodes, success=self.success)
         _atomic_json(evaluation, self.out / "eval.json")
         extra: dict[str, Any] = {}
         if self.run.validation_interval:
-            best_eval = evaluate(self.run, self.best_path, self.run.eval_episodes)
+            best_eval = evaluate(
+                self.run, self.best_path, self.run.eval_episodes, success=self.success
+            )
             _atomic_json(best_eval, self.out / "eval_best.json")
             extra = {
                 "best_env_steps": self.best_env_steps,
