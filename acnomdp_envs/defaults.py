@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from importlib import resources
 from typing import Any, Literal
 
+import gymnasium as gym
+
 from acnomdp_envs._atari_games import ATARI_GAMES
 
 Extra = Literal["box2d", "atari"]
@@ -100,3 +102,30 @@ def _with_derived_costs(tasks: tuple[TaskDefaults, ...]) -> tuple[TaskDefaults, 
 TASKS: dict[str, TaskDefaults] = {
     t.name: t for t in _with_derived_costs(CLASSIC_TASKS + ATARI_TASKS)
 }
+
+
+_INSTALL_HINT = {
+    "atari": ("ale_py", "pip install 'acnomdp-envs[atari]'"),
+    "box2d": ("Box2D", "pip install 'acnomdp-envs[box2d]'"),
+}
+
+
+def require_extra(task: TaskDefaults) -> None:
+    """Import the optional dependency ``task`` needs, or raise with the install hint.
+
+    Registers the ALE ids with Gymnasium for Atari tasks.
+
+    Example:
+        >>> require_extra(TASKS["CartPole"])  # no extra needed
+    """
+    if task.extra is None:
+        return
+    module, hint = _INSTALL_HINT[task.extra]
+    try:
+        imported = __import__(module)
+    except ImportError as e:
+        raise gym.error.DependencyNotInstalled(
+            f"{task.env_id} needs the '{task.extra}' extra ({module} is not installed): {hint}"
+        ) from e
+    if task.extra == "atari":
+        gym.register_envs(imported)

@@ -64,8 +64,15 @@ def dict_space(space: spaces.Space[Any]) -> spaces.Dict:
     )
 
 
-def _nearest_to_zero(space: spaces.Space[Any]) -> Any:
-    """The ``"zeros"`` fill: zeros, clipped into the space's bounds."""
+def nearest_to_zero(space: spaces.Space[Any]) -> Any:
+    """The ``"zeros"`` fill: zeros, clipped into the space's bounds.
+
+    Example:
+        >>> nearest_to_zero(spaces.Box(1.0, 2.0, (2,)))
+        array([1., 1.], dtype=float32)
+        >>> nearest_to_zero(spaces.Discrete(3, start=1))
+        np.int64(1)
+    """
     if isinstance(space, spaces.Box):
         return np.clip(np.zeros(space.shape, space.dtype), space.low, space.high).astype(
             space.dtype
@@ -119,7 +126,7 @@ class ObservationFormatter:
                 f"stale='noisy' needs a Box observation space; got {base_space}. "
                 f"Use stale='last', 'zeros' or 'random'."
             )
-        self._zeros = _nearest_to_zero(base_space) if stale == "zeros" else None
+        self._zeros = nearest_to_zero(base_space) if stale == "zeros" else None
         self._sampler: spaces.Space[Any] | None = None
         self._rng: np.random.Generator = np.random.default_rng()
         self._last: Any = None  # the last measured base observation (a private copy)

@@ -7,7 +7,7 @@ from typing import Any
 import gymnasium as gym
 
 from acnomdp_envs.config import INTERFACES, check_choice
-from acnomdp_envs.defaults import TASKS, TaskDefaults
+from acnomdp_envs.defaults import TASKS, TaskDefaults, require_extra
 from acnomdp_envs.tabular.tasks import TABULAR_TASKS, register_base_envs
 from acnomdp_envs.wrappers import ACNOMDPWrapper, MacroWrapper, MeasureWrapper
 
@@ -17,25 +17,6 @@ TASKS.update({t.name: t for t in TABULAR_TASKS})
 ENTRY_POINT = "acnomdp_envs.registration:make_acnomdp"
 #: The batched implementation ``gym.make_vec`` uses by default where one exists.
 VECTOR_ENTRY_POINT = "acnomdp_envs.vector.entry:make_acnomdp_vector"
-
-_INSTALL_HINT = {
-    "atari": ("ale_py", "pip install 'acnomdp-envs[atari]'"),
-    "box2d": ("Box2D", "pip install 'acnomdp-envs[box2d]'"),
-}
-
-
-def _require_extra(task_name: str, extra: str | None) -> None:
-    if extra is None:
-        return
-    module, hint = _INSTALL_HINT[extra]
-    try:
-        imported = __import__(module)
-    except ImportError as e:
-        raise gym.error.DependencyNotInstalled(
-            f"ACNOMDP-{task_name}-v0 needs the '{extra}' extra ({module} is not installed): {hint}"
-        ) from e
-    if extra == "atari":
-        gym.register_envs(imported)
 
 
 def make_acnomdp(
@@ -72,7 +53,7 @@ def make_acnomdp(
         raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
     defaults: TaskDefaults = TASKS[task]
     check_choice("interface", interface, INTERFACES)
-    _require_extra(task, defaults.extra)
+    require_extra(defaults)
     if cost is None:
         if defaults.cost is None:
             raise ValueError(

@@ -24,7 +24,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from acnomdp_envs import EpisodeGroundTruth, MacroWrapper, MeasureWrapper
-from acnomdp_envs.wrappers.base import _STICKY_SALT, ACNOMDPWrapper
+from acnomdp_envs.seeding import STICKY_SALT as _STICKY_SALT
+from acnomdp_envs.wrappers.base import ACNOMDPWrapper
 
 WRAPPERS = {"measure": MeasureWrapper, "macro": MacroWrapper}
 COST_MODELS = ("bonus", "penalty")

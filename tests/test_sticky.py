@@ -21,7 +21,7 @@ from gymnasium import spaces
 import acnomdp_envs  # noqa: F401  (registers the ids)
 from acnomdp_envs import MacroWrapper, MeasureWrapper
 from acnomdp_envs.defaults import TASKS
-from acnomdp_envs.wrappers.base import _STICKY_SALT
+from acnomdp_envs.seeding import STICKY_SALT as _STICKY_SALT
 
 
 class ControlLogEnv(gym.Env[np.ndarray, int]):

@@ -31,6 +31,7 @@ import acnomdp_envs
 from acnomdp_envs import InvalidActionError, MacroWrapper, MeasureWrapper, RewardAccountant
 from acnomdp_envs.actions import MacroActionCodec, MeasureActionCodec
 from acnomdp_envs.defaults import TASKS
+from acnomdp_envs.envs.atari import vector_protocol
 from acnomdp_envs.vector import (
     ATARI_VECTOR_PROTOCOL,
     ACNOMDPVectorWrapper,
@@ -43,7 +44,6 @@ from acnomdp_envs.vector import (
     StreamPool,
     ground_truths,
 )
-from acnomdp_envs.vector.atari import vector_protocol
 
 ale_py = pytest.importorskip("ale_py")
 from ale_py.vector_env import AtariVectorEnv  # noqa: E402

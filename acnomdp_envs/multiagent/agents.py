@@ -30,9 +30,7 @@ from acnomdp_envs.config import (
 )
 from acnomdp_envs.multiagent.errors import UnknownAgentError
 from acnomdp_envs.observations import ObservationFormatter
-
-#: Salt mixed into the reset seed (with the agent's index) for each agent's own RNG.
-_RNG_SALT = 0xAC0E_3A
+from acnomdp_envs.seeding import agent_rng
 
 #: The per-agent keyword arguments and their defaults: every field of
 #: :class:`~acnomdp_envs.config.ACNOMDPConfig` but ``cost`` (required, no default) and
@@ -260,7 +258,7 @@ class AgentSlot:
     def reset(self, seed: int | None, obs: Any, base_info: Any) -> tuple[Any, dict[str, Any]]:
         """Start an episode; return the measured, free reset observation and its info."""
         if seed is not None:
-            self.rng = np.random.default_rng([seed, _RNG_SALT, self.index])
+            self.rng = agent_rng(seed, self.index)
         self.acc.reset()
         self.fmt.reset(self.rng)
         self.control = None

@@ -4,7 +4,8 @@
   reward mode, stale fill and flag) over a Gymnasium vector env, NEXT_STEP autoreset.
 * :class:`CartPoleBatchVectorEnv` (over Gymnasium's CartPoleVectorEnv) and
   :class:`AtariBatchVectorEnv` (over ale-py's AtariVectorEnv, imported lazily): batched
-  base envs whose sub-envs can wait (:class:`PausableVectorEnv`).
+  base envs whose sub-envs can wait (:class:`PausableVectorEnv`); they live in
+  :mod:`acnomdp_envs.envs`, beside the base envs, and are re-exported here.
 * :func:`make_acnomdp_vector`: the ``vector_entry_point`` of ``gym.make_vec``.
 * :class:`BatchAccountant`, :class:`BatchObservationFormatter`, the batched codecs: the
   array forms of the core's accountant, formatter and codecs.
@@ -18,14 +19,17 @@ Example:
     ((8, 5), 'ACNOMDPVectorWrapper')
 """
 
+from acnomdp_envs.envs import (
+    ATARI_VECTOR_PROTOCOL,
+    AtariBatchVectorEnv,
+    CartPoleBatchVectorEnv,
+    PausableVectorEnv,
+)
+from acnomdp_envs.streams import StreamPool
 from acnomdp_envs.vector.accounting import BatchAccountant
 from acnomdp_envs.vector.actions import BatchMacroCodec, BatchMeasureCodec
-from acnomdp_envs.vector.atari import ATARI_VECTOR_PROTOCOL, AtariBatchVectorEnv
-from acnomdp_envs.vector.cartpole import CartPoleBatchVectorEnv
 from acnomdp_envs.vector.entry import make_acnomdp_vector
 from acnomdp_envs.vector.observations import BatchObservationFormatter
-from acnomdp_envs.vector.protocol import PausableVectorEnv
-from acnomdp_envs.vector.streams import StreamPool
 from acnomdp_envs.vector.wrapper import ACNOMDPVectorWrapper, ground_truths
 
 __all__ = [

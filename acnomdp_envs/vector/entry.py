@@ -19,8 +19,8 @@ from typing import Any
 from gymnasium.vector import VectorEnv
 
 from acnomdp_envs.config import INTERFACES, check_choice
-from acnomdp_envs.defaults import TASKS
-from acnomdp_envs.registration import _require_extra, has_batched_implementation
+from acnomdp_envs.defaults import TASKS, require_extra
+from acnomdp_envs.registration import has_batched_implementation
 from acnomdp_envs.vector.wrapper import ACNOMDPVectorWrapper
 
 
@@ -43,7 +43,7 @@ def make_acnomdp_vector(
         render_mode: ``None`` or ``"rgb_array"`` (CartPole only).
         base_kwargs: Overrides of the batched base env's keyword arguments
             (CartPole: ``sutton_barto_reward``; Atari: the fields of
-            :data:`~acnomdp_envs.vector.atari.ATARI_VECTOR_PROTOCOL`).
+            :data:`~acnomdp_envs.envs.atari.ATARI_VECTOR_PROTOCOL`).
         **acnomdp_kwargs: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field.
 
     Example:
@@ -61,23 +61,23 @@ def make_acnomdp_vector(
         )
     defaults = TASKS[task]
     check_choice("interface", interface, INTERFACES)
-    _require_extra(task, defaults.extra)
+    require_extra(defaults)
     if cost is None:
         if defaults.cost is None:
             raise ValueError(f"ACNOMDP-{task}-v0 has no default cost; pass cost=...")
         cost = defaults.cost
     base: VectorEnv  # type: ignore[type-arg]
     if task == "CartPole":
-        from acnomdp_envs.vector.cartpole import CartPoleBatchVectorEnv
+        from acnomdp_envs.envs.cartpole import CartPoleBatchVectorEnv
 
         extra = dict(base_kwargs or {})
         base = CartPoleBatchVectorEnv(
             num_envs, max_episode_steps=None, render_mode=render_mode, **extra
         )
     else:
-        from acnomdp_envs.vector.atari import (
+        from acnomdp_envs.envs.atari import (
             AtariBatchVectorEnv,
-            _import_atari_vector_env,
+            import_atari_vector_env,
             vector_protocol,
         )
 
@@ -87,7 +87,7 @@ def make_acnomdp_vector(
         game = protocol.pop("game")
         if interface == "measure" and acnomdp_kwargs.get("time_limit", defaults.time_limit) is None:
             # Every sub-env steps on every call: ale-py's own vector env (one thread pool).
-            base = _import_atari_vector_env()(game, num_envs, **protocol)
+            base = import_atari_vector_env()(game, num_envs, **protocol)
         else:  # sub-envs must be able to wait (macro) or be reset alone (a time limit)
             base = AtariBatchVectorEnv(game, num_envs, **protocol)
     acnomdp_kwargs.setdefault("time_limit", defaults.time_limit)

@@ -10,7 +10,7 @@ touched, so an unmeasured step copies no observation. Each step returns a new ar
 
 ``"random"`` and ``"noisy"`` draw from one generator per sub-env, exactly as the single
 env does (same seeds, same order of draws), so every sub-env's fill equals a single
-env's: ``"noisy"`` through a :class:`~acnomdp_envs.vector.streams.StreamPool`,
+env's: ``"noisy"`` through a :class:`~acnomdp_envs.streams.StreamPool`,
 ``"random"`` with one space sampler per sub-env (a loop over the unmeasured rows: the
 slowest fill).
 """
@@ -30,8 +30,8 @@ from acnomdp_envs.config import ObsMode, StaleFill
 from acnomdp_envs.observations import (
     MAX_STALE_STEPS,
     ObservationFormatter,
-    _nearest_to_zero,
     flag_on_value,
+    nearest_to_zero,
 )
 
 BoolArray = npt.NDArray[np.bool_]
@@ -108,12 +108,12 @@ class BatchObservationFormatter:
             self.last = np.zeros((n, *shape), dtype)
         self._row_shape = (n,) + (1,) * len(shape)  # a (num_envs,) mask against `last`
         self._small_rows = math.prod(shape) <= 64
-        self._zeros = _nearest_to_zero(base_space) if stale == "zeros" else None
+        self._zeros = nearest_to_zero(base_space) if stale == "zeros" else None
         self._samplers: list[spaces.Space[Any]] = [base_space] * n
         self._rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
         self._noise: Any = None
         if stale == "noisy":
-            from acnomdp_envs.vector.streams import StreamPool
+            from acnomdp_envs.streams import StreamPool
 
             size = max(1, math.prod(shape))
             std = self.noise_std

@@ -48,14 +48,13 @@ from acnomdp_envs.config import (
     RewardMode,
     StaleFill,
 )
+from acnomdp_envs.envs.protocol import PausableVectorEnv
+from acnomdp_envs.seeding import STICKY_BLOCK, fill_rng, sticky_rng, sub_env_seeds
+from acnomdp_envs.streams import StreamPool
 from acnomdp_envs.vector.accounting import BatchAccountant
 from acnomdp_envs.vector.actions import BatchMacroCodec, BatchMeasureCodec
-from acnomdp_envs.vector.cartpole import _sub_env_seeds
 from acnomdp_envs.vector.info import merge_rows, readonly, visible_rows
 from acnomdp_envs.vector.observations import BatchObservationFormatter
-from acnomdp_envs.vector.protocol import PausableVectorEnv
-from acnomdp_envs.vector.streams import StreamPool
-from acnomdp_envs.wrappers.base import _RNG_SALT, _STICKY_BLOCK, _STICKY_SALT
 
 BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.float64]
@@ -174,7 +173,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         # stream per sub-env equal to the single env's (seed + i, its own salt).
         self._sticky = cfg.sticky_actions > 0
         self._sticky_p = cfg.sticky_actions
-        self._sticky_pool = StreamPool(_uniforms, block=_STICKY_BLOCK)
+        self._sticky_pool = StreamPool(_uniforms, block=STICKY_BLOCK)
         if self._sticky:
             self._sticky_pool.reset([np.random.default_rng() for _ in range(n)])
         self._prev_control: npt.NDArray[Any] | None = None  # per sub-env, last applied
@@ -216,12 +215,12 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         obs, base_info = self.env.reset(seed=seed, options=options)  # type: ignore[arg-type]
         n = self.num_envs
         fmt = self._formatter
-        for i, s in enumerate(_sub_env_seeds(seed, n)):
+        for i, s in enumerate(sub_env_seeds(seed, n)):
             if s is not None:
-                self._rngs[i] = np.random.default_rng([s, _RNG_SALT])
+                self._rngs[i] = fill_rng(s)
                 fmt.set_rng(i, self._rngs[i])
                 if self._sticky:
-                    self._sticky_pool.replace(i, np.random.default_rng([s, _STICKY_SALT]))
+                    self._sticky_pool.replace(i, sticky_rng(s))
         self._has_prev = np.zeros(n, np.bool_)
         fmt.start_episodes(np.ones(n, np.bool_))
         self._accountant.reset()

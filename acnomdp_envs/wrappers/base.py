@@ -19,16 +19,8 @@ from acnomdp_envs.config import (
     StaleFill,
 )
 from acnomdp_envs.observations import ObservationFormatter
+from acnomdp_envs.seeding import STICKY_BLOCK, fill_rng, sticky_rng
 
-#: Salt mixed into the reset seed for the wrapper's own RNG (stale fills), so the
-#: wrapper never draws from, and never perturbs, the base env's RNG.
-_RNG_SALT = 0xAC0E
-#: Salt of the sticky-actions RNG: a stream of its own, so that turning sticky actions
-#: on changes neither the base env's draws nor the stale fills'.
-_STICKY_SALT = 0x571C
-#: Sticky draws taken from the generator at a time (a block of B uniforms equals B
-#: consecutive single draws, so the block size does not change the stream).
-_STICKY_BLOCK = 64
 #: "No control applied yet this episode" (the first step never sticks).
 _NO_CONTROL: Any = object()
 
@@ -151,9 +143,9 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         """Reset the base env; the reset observation is measured and free."""
         obs, base_info = self.env.reset(seed=seed, options=options)
         if seed is not None:
-            self._rng = np.random.default_rng([seed, _RNG_SALT])
+            self._rng = fill_rng(seed)
             if self._sticky:
-                self._sticky_rng = np.random.default_rng([seed, _STICKY_SALT])
+                self._sticky_rng = sticky_rng(seed)
                 self._sticky_draws, self._sticky_next = [], 0
         self._prev_control = _NO_CONTROL
         self._accountant.reset()
@@ -196,7 +188,7 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         """
         i = self._sticky_next
         if i == len(self._sticky_draws):
-            self._sticky_draws, i = self._sticky_rng.random(_STICKY_BLOCK).tolist(), 0
+            self._sticky_draws, i = self._sticky_rng.random(STICKY_BLOCK).tolist(), 0
         self._sticky_next = i + 1
         prev = self._prev_control
         if self._sticky_draws[i] < self._sticky_p and prev is not _NO_CONTROL:

@@ -5,7 +5,7 @@ spaces, metadata, rendering) and re-implements its ``reset``/``step`` so that
 
 * sub-env ``i`` of a batch reset with seed ``s`` follows exactly a single ``CartPole-v1``
   reset with seed ``s + i`` (what ``SyncVectorEnv`` does): one generator per sub-env,
-  reset states drawn in blocks (:class:`~acnomdp_envs.vector.streams.StreamPool`), not
+  reset states drawn in blocks (:class:`~acnomdp_envs.streams.StreamPool`), not
   CartPoleVectorEnv's single shared generator;
 * sub-envs can wait (:meth:`step_active`): a macro step where sub-envs pick different
   ``k`` runs ``max(k)`` batched steps and freezes the sub-envs that are done;
@@ -27,7 +27,8 @@ from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 from gymnasium.utils import seeding
 
 from acnomdp_envs.actions import InvalidActionError
-from acnomdp_envs.vector.streams import StreamPool
+from acnomdp_envs.seeding import sub_env_seeds
+from acnomdp_envs.streams import StreamPool
 
 BoolArray = npt.NDArray[np.bool_]
 
@@ -39,17 +40,6 @@ def _reset_draws(rng: np.random.Generator, b: int) -> npt.NDArray[np.float64]:
     """``b`` reset draws: ``u`` (4 uniforms, for any bounds) and the default state."""
     u = rng.random((b, 4))  # uniform(low, high, 4) is low + (high - low) * random(4)
     return np.concatenate([u, _RESET_LOW + (_RESET_HIGH - _RESET_LOW) * u], axis=1)
-
-
-def _sub_env_seeds(seed: int | list[int | None] | None, n: int) -> list[int | None]:
-    """The per-sub-env seeds ``SyncVectorEnv`` would pass: ``seed + i``."""
-    if seed is None:
-        return [None] * n
-    if isinstance(seed, int):
-        return [seed + i for i in range(n)]
-    if len(seed) != n:
-        raise ValueError(f"seed must be an int or a list of {n} seeds; got {seed!r}")
-    return list(seed)
 
 
 class CartPoleBatchVectorEnv(CartPoleVectorEnv):
@@ -118,7 +108,7 @@ class CartPoleBatchVectorEnv(CartPoleVectorEnv):
         ``options`` reset bounds (``low``/``high``) apply to this reset only, as for
         the single env (autoresets draw from the default ``U(-0.05, 0.05)``).
         """
-        seeds = _sub_env_seeds(seed, self.num_envs)
+        seeds = sub_env_seeds(seed, self.num_envs)
         super(CartPoleVectorEnv, self).reset(seed=seed if isinstance(seed, int) else None)
         for i, s in enumerate(seeds):
             if s is not None:

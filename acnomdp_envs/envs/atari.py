@@ -47,7 +47,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from acnomdp_envs.actions import InvalidActionError
-from acnomdp_envs.vector.cartpole import _sub_env_seeds
+from acnomdp_envs.seeding import sub_env_seeds
 
 BoolArray = npt.NDArray[np.bool_]
 
@@ -93,7 +93,8 @@ def vector_protocol(v5_kwargs: dict[str, Any], overrides: dict[str, Any]) -> dic
     return {**shared, **ATARI_VECTOR_PROTOCOL, **overrides}
 
 
-def _import_atari_vector_env() -> Any:
+def import_atari_vector_env() -> Any:
+    """ale-py's ``AtariVectorEnv`` class (imported on first use), or a clear install hint."""
     try:
         from ale_py.vector_env import AtariVectorEnv
     except ImportError as e:  # pragma: no cover - exercised without the extra only
@@ -125,7 +126,7 @@ class AtariBatchVectorEnv(VectorEnv):  # type: ignore[type-arg]
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012
 
     def __init__(self, game: str, num_envs: int = 1, **protocol: Any) -> None:
-        atari_vector_env = _import_atari_vector_env()
+        atari_vector_env = import_atari_vector_env()
         protocol = {k: v for k, v in protocol.items() if k not in ("num_threads", "batch_size")}
         self.game = game
         self.num_envs = int(num_envs)
@@ -157,7 +158,7 @@ class AtariBatchVectorEnv(VectorEnv):  # type: ignore[type-arg]
             raise ValueError(f"AtariBatchVectorEnv.reset takes no options; got {options!r}")
         super().reset(seed=seed if isinstance(seed, int) else None)
         self._obs, self._lane_info = [], []
-        for lane, s in zip(self.lanes, _sub_env_seeds(seed, self.num_envs), strict=True):
+        for lane, s in zip(self.lanes, sub_env_seeds(seed, self.num_envs), strict=True):
             obs, info = lane.reset(seed=s)
             self._obs.append(obs)
             self._lane_info.append(info)
