@@ -20,26 +20,17 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from acnomdp_envs import EpisodeGroundTruth, MacroWrapper, MeasureWrapper
 from acnomdp_envs.seeding import STICKY_SALT as _STICKY_SALT
 from acnomdp_envs.wrappers.base import ACNOMDPWrapper
+from tests.utils import COST_MODELS, REWARD_MODES, STALE_FILLS, property_settings
 
 WRAPPERS = {"measure": MeasureWrapper, "macro": MacroWrapper}
-COST_MODELS = ("bonus", "penalty")
-REWARD_MODES = ("withhold", "defer", "reveal")
-STALE_FILLS = ("last", "zeros", "random", "noisy")
 
-#: Reproducible in CI: derandomized, no example database, no per-example deadline.
-PROPERTY_SETTINGS = settings(
-    max_examples=60,
-    deadline=None,
-    derandomize=True,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow],
-)
+PROPERTY_SETTINGS = property_settings(60)
 
 OBS_BOUND = 1000.0
 

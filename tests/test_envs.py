@@ -20,16 +20,10 @@ from gymnasium.utils.env_checker import check_env
 
 import acnomdp_envs
 from acnomdp_envs.defaults import TASKS
+from tests.utils import ALL_IDS, CLASSIC_IDS, INTERFACES, assert_same, task_of
 
-ALL_IDS = sorted(t.env_id for t in TASKS.values())
-CLASSIC_IDS = sorted(t.env_id for t in TASKS.values() if t.extra != "atari")
 FULL_CHECK_IDS = [*CLASSIC_IDS, "ACNOMDP-Pong-v0", "ACNOMDP-Breakout-v0"]
 OTHER_ATARI_IDS = [i for i in ALL_IDS if i not in FULL_CHECK_IDS]
-INTERFACES = ["measure", "macro"]
-
-
-def _base_id(env_id: str) -> str:
-    return TASKS[env_id[len("ACNOMDP-") : -len("-v0")]].base_id
 
 
 def _normalise(message: str) -> str:
@@ -46,22 +40,6 @@ def _checker_warnings(env: gym.Env[Any, Any]) -> set[str]:
         for w in caught
         if not issubclass(w.category, DeprecationWarning)  # SWIG import noise of Box2D
     }
-
-
-def _assert_same(a: Any, b: Any, path: str = "") -> None:
-    """Recursive equality of observations / infos (arrays compared elementwise)."""
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and a.keys() == b.keys(), path
-        for k in a:
-            _assert_same(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, (tuple, list)):
-        assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            _assert_same(x, y, f"{path}[{i}]")
-    elif isinstance(a, np.ndarray):
-        assert np.array_equal(a, b), path
-    else:
-        assert a == b, path
 
 
 def _rollout(env: gym.Env[Any, Any], seed: int, steps: int) -> list[Any]:
@@ -81,7 +59,7 @@ def test_check_env_warns_no_more_than_the_raw_env(env_id: str, interface: str) -
     """check_env passes and adds no warning the raw base env does not get itself."""
     env = gym.make(env_id, interface=interface)
     wrapped = _checker_warnings(env)
-    raw = _checker_warnings(gym.make(_base_id(env_id)))
+    raw = _checker_warnings(gym.make(task_of(env_id).base_id))
     assert wrapped <= raw, wrapped - raw
     env.close()
 
@@ -92,7 +70,7 @@ def test_seeded_rollouts_are_identical(env_id: str, interface: str) -> None:
     """Two envs reset with one seed and fed one action sequence return identical data."""
     a = gym.make(env_id, interface=interface, stale="random")
     b = gym.make(env_id, interface=interface, stale="random")
-    _assert_same(_rollout(a, 3, 60), _rollout(b, 3, 60))
+    assert_same(_rollout(a, 3, 60), _rollout(b, 3, 60))
 
 
 @pytest.mark.parametrize("interface", INTERFACES)
@@ -104,7 +82,7 @@ def test_pickle_round_trip(env_id: str, interface: str) -> None:
     clone = pickle.loads(pickle.dumps(env))
     assert clone.action_space == env.action_space
     assert clone.observation_space == env.observation_space
-    _assert_same(_rollout(clone, 5, 30), _rollout(env, 5, 30))
+    assert_same(_rollout(clone, 5, 30), _rollout(env, 5, 30))
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
@@ -169,7 +147,7 @@ def test_every_ale_game_makes_resets_and_steps(env_id: str, interface: str) -> N
 def test_check_env_every_ale_game(env_id: str, interface: str) -> None:
     """The full checker on every other ALE game (``pytest -m slow``)."""
     env = gym.make(env_id, interface=interface)
-    assert _checker_warnings(env) <= _checker_warnings(gym.make(_base_id(env_id)))
+    assert _checker_warnings(env) <= _checker_warnings(gym.make(task_of(env_id).base_id))
 
 
 def test_registry_covers_the_paper_tasks_and_every_ale_game() -> None:

@@ -28,7 +28,7 @@ pettingzoo = pytest.importorskip("pettingzoo")
 
 import gymnasium as gym  # noqa: E402
 from gymnasium import spaces  # noqa: E402
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import given  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from pettingzoo.test import (  # noqa: E402
     api_test,
@@ -56,8 +56,14 @@ from acnomdp_envs.multiagent import (  # noqa: E402
 from acnomdp_envs.multiagent.agents import PER_AGENT_DEFAULTS  # noqa: E402
 from acnomdp_envs.multiagent.core import FORWARDED_ATTRIBUTES  # noqa: E402
 from acnomdp_envs.multiagent.tasks import make_base  # noqa: E402
-
-INTERFACES = ("measure", "macro")
+from tests.utils import (  # noqa: E402
+    COST_MODELS,
+    INTERFACES,
+    REWARD_MODES,
+    STALE_FILLS,
+    assert_same,
+    property_settings,
+)
 
 #: Short episodes, so PettingZoo's tests run every shipped env in seconds.
 SHORT: dict[str, dict[str, Any]] = {
@@ -222,13 +228,7 @@ class ScriptedParallelEnv(pettingzoo.ParallelEnv):  # type: ignore[misc]
         return self.state() if self.render_mode == "rgb_array" else None
 
 
-PROPERTY_SETTINGS = settings(
-    max_examples=40,
-    deadline=None,
-    derandomize=True,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow],
-)
+PROPERTY_SETTINGS = property_settings(40)
 
 
 @dataclass(frozen=True)
@@ -273,15 +273,15 @@ def episodes(draw: st.DrawFn, interface: str) -> Episode:
     for a in agents:
         if length >= 2 and draw(st.booleans()):
             ends[a] = draw(st.integers(1, length - 1))
-        stale[a] = draw(st.sampled_from(["last", "zeros", "random", "noisy"]))
+        stale[a] = draw(st.sampled_from(STALE_FILLS))
         obs_mode[a] = draw(st.sampled_from(["array", "dict"]))
         flags = [None, True, False] if obs_mode[a] == "array" else [None, False]
         obs_flag[a] = draw(st.sampled_from(flags))
         rewards[a] = tuple(draw(st.lists(reward, min_size=length, max_size=length)))
-        cost_model[a] = draw(st.sampled_from(["bonus", "penalty"]))
+        cost_model[a] = draw(st.sampled_from(COST_MODELS))
         low = 0.0 if cost_model[a] == "penalty" else -2.0
         cost[a] = draw(st.sampled_from([0.0, 1.1]) | st.floats(low, 3.0, allow_nan=False))
-        reward_mode[a] = draw(st.sampled_from(["withhold", "defer", "reveal"]))
+        reward_mode[a] = draw(st.sampled_from(REWARD_MODES))
         max_repeat[a] = draw(st.integers(1, 4))
         second = st.integers(0, 1) if interface == "measure" else st.integers(1, max_repeat[a])
         actions[a] = tuple(
@@ -449,16 +449,6 @@ def _state(env: Any) -> Any:
         return "withheld"
 
 
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, dict):
-        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, np.ndarray):
-        return isinstance(b, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b)
-    return bool(a == b) and type(a) is type(b)
-
-
 def approx(x: float) -> Any:
     return pytest.approx(x, rel=1e-9, abs=1e-9)
 
@@ -555,7 +545,7 @@ def test_aec_accounting_per_agent(interface: str, data: st.DataObject) -> None:
         for (_, obs, _, _, _, _, views, _), t in zip(turns, at, strict=True):
             assert env.observation_space(agent).contains(obs)
             check_obs(ep, agent, interface, obs, int(t))
-            assert _same(views[agent], obs)
+            assert_same(views[agent], obs, same_types=True)
         for i, (_, _, _, _, _, info, _, _) in enumerate(turns[1:], 1):
             assert ("base_info" in info) == info["measured"]
             if interface == "macro":  # the dead turn has nothing to decide
@@ -578,12 +568,12 @@ def test_no_leak_per_agent(api: str, interface: str, data: st.DataObject) -> Non
     """Changing what one agent did not measure changes nothing any agent receives."""
     ep = data.draw(episodes(interface))
     agent = data.draw(st.sampled_from(ep.agents))
-    stale = data.draw(st.sampled_from(["last", "zeros", "random", "noisy"]))
+    stale = data.draw(st.sampled_from(STALE_FILLS))
     perturb = {agent: _unmeasured_states(ep, agent, interface)}
     run = run_parallel if api == "parallel" else run_aec
     clean = run(build(ep, api, interface, stale=stale), ep, interface)
     dirty = run(build(ep, api, interface, perturb=perturb, stale=stale), ep, interface)
-    assert _same(clean, dirty)
+    assert_same(clean, dirty, same_types=True)
     if perturb[agent] and interface == "measure":
         # every state is returned, so the perturbed ones were there to be seen: state()
         # kept them (a Parallel macro step may run past them inside one call)

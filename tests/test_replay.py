@@ -10,7 +10,6 @@ must be identical, with priority updates in between and the ring wrapping around
 
 from __future__ import annotations
 
-import dataclasses
 import re
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ import acnomdp_envs  # noqa: F401
 from acnomdp_envs import MacroWrapper, MeasureWrapper
 from baselines.networks import ObsPipeline
 from baselines.replay import NStepAccumulator, ReplayBuffer
+from tests.utils import assert_same
 
 GAMMA = 0.99
 
@@ -92,13 +92,6 @@ def record(env: gym.Env[Any, Any], n_steps: int, seed: int) -> tuple[list[Step],
     return out, pipe.shape
 
 
-def _same(a: Any, b: Any) -> None:
-    for f in dataclasses.fields(a):
-        x, y = getattr(a, f.name), getattr(b, f.name)
-        assert x.dtype == y.dtype and x.shape == y.shape, f.name
-        np.testing.assert_array_equal(x, y, err_msg=f.name)
-
-
 def replay_both(
     stream: list[Step], shape: tuple[int, ...], capacity: int, n_step: int, prioritized: bool
 ) -> tuple[ReplayBuffer, StackedReplayBuffer]:
@@ -127,14 +120,14 @@ def replay_both(
         if len(old) >= 8 and t % 7 == 0:
             beta = 0.4 + 0.6 * t / len(stream)
             a, b = new.sample(16, beta), old.sample(16, beta)
-            _same(a, b)
+            assert_same(a, b, equal_nan=True)
             td = td_rng.random(16) * 2
             new.update_priorities(a.indices, td)
             old.update_priorities(b.indices, td)
             compared += 1
     assert compared > 20 and len(new) == len(old)
     everything = np.arange(len(old))
-    _same(new.batch_at(everything), old.batch_at(everything))
+    assert_same(new.batch_at(everything), old.batch_at(everything), equal_nan=True)
     return new, old
 
 

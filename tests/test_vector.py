@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import acnomdp_envs
@@ -48,22 +48,21 @@ from acnomdp_envs.vector import (
 ale_py = pytest.importorskip("ale_py")
 from ale_py.vector_env import AtariVectorEnv  # noqa: E402
 
+from tests.utils import (  # noqa: E402
+    ALL_IDS,
+    CLASSIC_IDS,
+    COST_MODELS,
+    INTERFACES,
+    REWARD_MODES,
+    assert_same,
+    property_settings,
+)
+
 gym.register_envs(ale_py)
 
-ALL_IDS = sorted(t.env_id for t in TASKS.values())
-CLASSIC_IDS = sorted(t.env_id for t in TASKS.values() if t.extra != "atari")
-BATCHED_IDS = sorted(t.env_id for t in TASKS.values() if t.name == "CartPole" or t.extra == "atari")
-INTERFACES = ("measure", "macro")
-COST_MODELS = ("bonus", "penalty")
-REWARD_MODES = ("withhold", "defer", "reveal")
+BATCHED_IDS = [i for i in ALL_IDS if i == "ACNOMDP-CartPole-v0" or i not in CLASSIC_IDS]
 
-FAST = settings(
-    max_examples=40,
-    deadline=None,
-    derandomize=True,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow],
-)
+FAST = property_settings(40)
 
 #: A short Pong protocol: episodes truncate after 240 frames, so autoresets happen.
 SHORT_PONG: dict[str, Any] = {"max_num_frames_per_episode": 240}
@@ -72,17 +71,6 @@ SHORT_PONG: dict[str, Any] = {"max_num_frames_per_episode": 240}
 # ---------------------------------------------------------------------------
 # Comparing a vector env with single envs
 # ---------------------------------------------------------------------------
-def _assert_same(a: Any, b: Any, path: str = "") -> None:
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and a.keys() == b.keys(), (path, set(a) ^ set(b))
-        for key in a:
-            _assert_same(a[key], b[key], f"{path}.{key}")
-    else:
-        a, b = np.asarray(a), np.asarray(b)
-        assert a.shape == b.shape and a.dtype == b.dtype, (path, a.shape, b.shape, a.dtype, b.dtype)
-        assert np.array_equal(a, b), path
-
-
 def _row(batch: Any, i: int) -> Any:
     """Sub-env ``i``'s part of a batch (a dict, a tuple of batches or an array)."""
     if isinstance(batch, dict):
@@ -143,7 +131,7 @@ def _compare_with_singles(
     obs, info = envs.reset(seed=seed)
     outs = [s.reset(seed=seed + i) for i, s in enumerate(singles)]
     for i, (o, inf) in enumerate(outs):
-        _assert_same(_row(obs, i), o, f"reset obs {i}")
+        assert_same(_row(obs, i), o, f"reset obs {i}")
         _check_row(info, i, inf, k_max)
     envs.action_space.seed(seed)
     ended = [False] * n
@@ -160,7 +148,7 @@ def _compare_with_singles(
                 resets += 1
             else:
                 o, r, te, tr, inf = single.step(_row(actions, i))
-            _assert_same(_row(obs, i), o, f"obs t={t} i={i}")
+            assert_same(_row(obs, i), o, f"obs t={t} i={i}")
             assert (reward[i], terminated[i], truncated[i]) == (r, te, tr), (t, i)
             _check_row(info, i, inf, k_max)
             assert truths[i] == single.get_wrapper_attr("ground_truth"), (t, i)
@@ -317,16 +305,16 @@ def test_vector_entry_point_equals_sync_bit_for_bit(interface: str, kwargs: dict
     )
     b = gym.make_vec("ACNOMDP-CartPole-v0", 4, interface=interface, **kwargs)
     for x, y in zip(a.reset(seed=5), b.reset(seed=5), strict=True):
-        _assert_same(x, y)
+        assert_same(x, y)
     a.action_space.seed(1)
     for _ in range(60):
         actions = a.action_space.sample()
         (oa, ra, ta, tra, ia), (ob, rb, tb, trb, ib) = a.step(actions), b.step(actions)
         for x, y in ((oa, ob), (ra, rb), (ta, tb), (tra, trb)):
-            _assert_same(x, y)
+            assert_same(x, y)
         na, nb = _info_normalised(ia, 3), _info_normalised(ib, 3)
         assert na.pop("step_rewards", None) == nb.pop("step_rewards", None)
-        _assert_same(na, nb)
+        assert_same(na, nb)
         assert ground_truths(a) == ground_truths(b)
 
 
@@ -360,11 +348,11 @@ def test_atari_lanes_play_like_atari_vector_env() -> None:
     protocol = {**ATARI_VECTOR_PROTOCOL, **SHORT_PONG, "repeat_action_probability": 0.25}
     raw, lanes = AtariVectorEnv("pong", 3, **protocol), AtariBatchVectorEnv("pong", 3, **protocol)
     for x, y in zip(raw.reset(seed=2), lanes.reset(seed=2), strict=True):
-        _assert_same(x, y)
+        assert_same(x, y)
     actions = np.random.default_rng(0).integers(0, 6, (80, 3))
     for a in actions:
         for x, y in zip(raw.step(a), lanes.step(a), strict=True):
-            _assert_same(x, y)
+            assert_same(x, y)
 
 
 def test_macro_sub_envs_with_different_k_wait() -> None:
@@ -544,7 +532,7 @@ def test_vector_env_checker_properties(env_id: str, interface: str) -> None:
         actions = envs.action_space.sample()
         obs, reward, terminated, truncated, info = envs.step(actions)
         twin_step = twin.step(actions)
-        _assert_same(obs, twin_step[0])
+        assert_same(obs, twin_step[0])
         assert np.array_equal(reward, twin_step[1])
         assert obs is not previous and not np.shares_memory(obs, previous)
         assert envs.observation_space.contains(obs)

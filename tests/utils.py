@@ -1,0 +1,103 @@
+"""Shared test utilities: the registered ids, the settings' values, one equality helper.
+
+Modelled on Minigrid's ``tests/utils.py``: the ids come from the Gymnasium registry
+(what a user can ``gym.make``), the settings' allowed values from the package's own
+types, so a test file never redeclares them; the property tests share one set of
+Hypothesis settings.
+
+Example:
+    >>> "ACNOMDP-CartPole-v0" in ALL_IDS, INTERFACES
+    (True, ('measure', 'macro'))
+    >>> assert_same({"obs": np.zeros(2), "n": (1, 2)}, {"obs": np.zeros(2), "n": (1, 2)})
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, get_args
+
+import gymnasium as gym
+import numpy as np
+from hypothesis import HealthCheck, settings
+
+import acnomdp_envs  # noqa: F401  (registers the ids)
+from acnomdp_envs.config import CostModel, Interface, RewardMode, StaleFill
+from acnomdp_envs.defaults import TASKS, TaskDefaults
+
+#: Every registered single-agent AC-NOMDP id.
+ALL_IDS: list[str] = sorted(i for i in gym.registry if i.startswith("ACNOMDP-"))
+#: The settings' allowed values, from the package's ``Literal`` types.
+INTERFACES: tuple[str, ...] = get_args(Interface)
+COST_MODELS: tuple[str, ...] = get_args(CostModel)
+REWARD_MODES: tuple[str, ...] = get_args(RewardMode)
+STALE_FILLS: tuple[str, ...] = get_args(StaleFill)
+
+
+def property_settings(max_examples: int) -> settings:
+    """Hypothesis settings reproducible in CI: derandomized, no example database, no
+    per-example deadline, ``max_examples`` examples.
+
+    Example:
+        >>> property_settings(40).max_examples
+        40
+    """
+    return settings(
+        max_examples=max_examples,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        suppress_health_check=[HealthCheck.too_slow],
+    )
+
+
+def task_of(env_id: str) -> TaskDefaults:
+    """The task behind a registered id (its registry kwargs name it).
+
+    Example:
+        >>> task_of("ACNOMDP-CartPole-v0").base_id
+        'CartPole-v1'
+    """
+    return TASKS[gym.spec(env_id).kwargs["task"]]
+
+
+#: The ids over the classic-control and Box2D tasks (not the ALE games).
+CLASSIC_IDS: list[str] = [i for i in ALL_IDS if task_of(i).extra != "atari"]
+
+
+def assert_same(
+    a: Any, b: Any, path: str = "", *, same_types: bool = False, equal_nan: bool = False
+) -> None:
+    """Assert that ``a`` and ``b`` are the same observation, info, trace or batch.
+
+    Dicts need the same keys, lists and tuples the same length, dataclasses the same
+    fields, compared recursively; every other value is compared as a numpy array: the
+    same shape, the same dtype and equal elements. ``same_types`` also asks every leaf
+    to be of the same Python type (``float`` is not ``np.float64``); ``equal_nan``
+    counts NaN as equal to NaN. ``path`` names the first difference in the message.
+
+    Example:
+        >>> assert_same([1.0, np.float32(2)], (1.0, np.float32(2)))
+        >>> assert_same({"r": 1.0}, {"r": np.float32(1.0)})  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        AssertionError: ('.r', (), (), dtype('float64'), dtype('float32'))...
+    """
+    flags = {"same_types": same_types, "equal_nan": equal_nan}
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), (path, set(a) ^ set(b))
+        for key in a:
+            assert_same(a[key], b[key], f"{path}.{key}", **flags)
+    elif isinstance(a, (tuple, list)) and not isinstance(b, np.ndarray):
+        assert isinstance(b, (tuple, list)) and len(a) == len(b), (path, len(a), b)
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_same(x, y, f"{path}[{i}]", **flags)
+    elif dataclasses.is_dataclass(a) and not isinstance(a, type):
+        assert type(a) is type(b), (path, type(a), type(b))
+        for f in dataclasses.fields(a):
+            assert_same(getattr(a, f.name), getattr(b, f.name), f"{path}.{f.name}", **flags)
+    else:
+        if same_types:
+            assert type(a) is type(b), (path, type(a), type(b))
+        x, y = np.asarray(a), np.asarray(b)
+        assert x.shape == y.shape and x.dtype == y.dtype, (path, x.shape, y.shape, x.dtype, y.dtype)
+        assert np.array_equal(x, y, equal_nan=equal_nan and x.dtype.kind in "fc"), path
