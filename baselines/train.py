@@ -287,17 +287,19 @@ def episode_stats(rows: list[dict[str, Any]]) -> dict[str, float]:
 class Trainer:
     """The training loop, its state and its checkpoints (see the module docstring).
 
+    ``Trainer(run, dqn).train()`` trains and returns the summary (``tests/test_baselines.py``
+    runs short trainings; the example only builds one).
+
     Example:
-        >>> import tempfile
+        >>> import dataclasses, tempfile
         >>> from baselines.configs import get_config
-        >>> import dataclasses
         >>> run, dqn = get_config("ACNOMDP-CartPole-v0", "osmboa")
-        >>> run = dataclasses.replace(run, total_env_steps=300, eval_episodes=1,
-        ...                           progress=False, out_dir=tempfile.mkdtemp())
-        >>> dqn = dataclasses.replace(dqn, learning_starts=100, batch_size=8)
-        >>> summary = Trainer(run, dqn).train()
-        >>> summary["env_steps"] >= 300, summary["updates"] > 0
-        (True, True)
+        >>> run = dataclasses.replace(run, validation_interval=10_000, out_dir=tempfile.mkdtemp())
+        >>> trainer = Trainer(run, dqn)
+        >>> [type(hook).__name__ for hook in trainer.callbacks()]
+        ['EpisodeLog', 'TrainLog', 'ProgressBar', 'ValidateEvery', 'CheckpointEvery']
+        >>> trainer.env_steps, len(trainer.replay), trainer.success.args
+        (0, 0, ('survive_time_limit',))
     """
 
     def __init__(self, run: RunConfig, dqn: DQNConfig, success: SuccessRule | None = None) -> None:

@@ -9,19 +9,8 @@ thread) with cheap greedy validation.
 
 import dataclasses
 
-from baselines.config import RunConfig
 from baselines.configs.pong_dmsoa import DQN as PAPER
+from baselines.configs.shared import ATARI_LEAN_RUN
 
-RUN = RunConfig(
-    env_id="ACNOMDP-Pong-v0",
-    agent="dmsoa",
-    total_env_steps=1_000_000,
-    eval_episodes=3,
-    validation_interval=50_000,
-    validation_episodes=2,
-    checkpoint_interval=25_000,
-    log_interval=5_000,
-    device="cpu",
-    torch_threads=1,
-)
+RUN = dataclasses.replace(ATARI_LEAN_RUN, agent="dmsoa")
 DQN = dataclasses.replace(PAPER, train_freq=4, shared_torso=True)

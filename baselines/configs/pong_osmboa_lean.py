@@ -9,19 +9,8 @@ OSMBOA has one network already.
 
 import dataclasses
 
-from baselines.config import RunConfig
 from baselines.configs.pong_osmboa import DQN as PAPER
+from baselines.configs.shared import ATARI_LEAN_RUN
 
-RUN = RunConfig(
-    env_id="ACNOMDP-Pong-v0",
-    agent="osmboa",
-    total_env_steps=1_000_000,
-    eval_episodes=3,
-    validation_interval=50_000,
-    validation_episodes=2,
-    checkpoint_interval=25_000,
-    log_interval=5_000,
-    device="cpu",
-    torch_threads=1,
-)
+RUN = dataclasses.replace(ATARI_LEAN_RUN, agent="osmboa")
 DQN = dataclasses.replace(PAPER, train_freq=8)
