@@ -269,6 +269,41 @@ def test_checkpoint_resume_equals_uninterrupted_run(tmp_path: Path) -> None:
     assert full.replay.returns.tolist() == resumed.replay.returns.tolist()
 
 
+def test_callbacks_and_the_success_rule_are_passed_in(tmp_path: Path) -> None:
+    """A callback sees every logged row and can stop the run; the success rule comes
+    from the caller (here: every episode succeeds), for the logs and the evaluation."""
+    from baselines.callbacks import Callback
+
+    class Rows(Callback):
+        def __init__(self) -> None:
+            self.rows: list[dict[str, Any]] = []
+            self.steps = 0
+
+        def on_step(self, trainer: Trainer, losses: list[float]) -> None:
+            self.steps += 1
+
+        def on_episode(self, trainer: Trainer, row: dict[str, Any]) -> None:
+            self.rows.append(row)
+
+    run, cfg = get_config("ACNOMDP-CartPole-v0", "osmboa")
+    run = dataclasses.replace(
+        run, total_env_steps=300, eval_episodes=1, progress=False, out_dir=str(tmp_path)
+    )
+    trainer = Trainer(run, dataclasses.replace(cfg, learning_starts=100), success=lambda gt: True)
+    hook = Rows()
+    summary = trainer.train(callbacks=[hook])
+    logged = [json.loads(line) for line in (tmp_path / "episodes.jsonl").open()]
+    assert hook.rows == logged and hook.steps == summary["decisions"]
+    assert all(r["success"] is True for r in logged) and summary["eval"]["success_rate"] == 1.0
+
+    class Halt(Callback):
+        def keep_going(self, trainer: Trainer) -> bool:
+            return bool(trainer.decisions < 7)
+
+    again = Trainer(run, cfg)
+    assert again.train(callbacks=[Halt()]) == {"stopped_at": 7}  # CartPole: 1 step each
+
+
 def test_resume_restores_validation_and_best_weights(tmp_path: Path) -> None:
     def make(out: Path) -> Trainer:
         kw = {"total_env_steps": 700, "checkpoint_interval": 150, "validation_interval": 200}

@@ -69,10 +69,10 @@ def test_build_leaves_the_tree_clean(site: Path) -> None:
 
 def test_one_page_per_registered_id(site: Path) -> None:
     """Every registered id has its page, listed on the environments index."""
-    from acnomdp_envs import TASKS
+    from tests.utils import ALL_IDS, task_of
 
     index = (site / "environments" / "index.html").read_text()
-    for name in TASKS:
+    for name in (task_of(env_id).name for env_id in ALL_IDS):
         page = site / "environments" / f"{name}.html"
         assert page.is_file(), name
         assert f'href="{name}.html"' in index, name
@@ -221,6 +221,12 @@ class DevTools:
                 return result
             self.events.append(message)
 
+    def evaluate(self, session: str, expression: str) -> Any:
+        """The value of the JavaScript ``expression`` in the tab ``session``."""
+        return self.call("Runtime.evaluate", session, expression=expression, returnByValue=True)[
+            "result"
+        ]["value"]
+
     def open_tab(self) -> str:
         """A new tab reporting page, runtime and log events; returns its session id."""
         target = self.call("Target.createTarget", url="about:blank")["targetId"]
@@ -328,17 +334,12 @@ def test_pages_render_in_headless_chromium(served: str, browser: DevTools) -> No
         browser.wait_for("Page.loadEventFired", timeout=60)
         browser.drain(0.3)
         assert page_errors(browser.events) == [], page
-        text = browser.call(
-            "Runtime.evaluate", session, expression="document.body.innerText", returnByValue=True
-        )["result"]["value"]
+        text = browser.evaluate(session, "document.body.innerText")
         assert expected in text, page
         if page == "semantics.html":  # the inline figure is laid out
-            svg = browser.call(
-                "Runtime.evaluate",
-                session,
-                expression="document.querySelector('.acnomdp-timeline svg').getBBox().width",
-                returnByValue=True,
-            )["result"]["value"]
+            svg = browser.evaluate(
+                session, "document.querySelector('.acnomdp-timeline svg').getBBox().width"
+            )
             assert svg > 500
 
 
@@ -352,12 +353,7 @@ def test_search_finds_an_api_object(served: str, browser: DevTools) -> None:
     deadline = time.monotonic() + 20
     while not found and time.monotonic() < deadline:
         browser.drain(0.2)
-        found = browser.call(
-            "Runtime.evaluate",
-            session,
-            expression="document.querySelectorAll('#search-results li').length",
-            returnByValue=True,
-        )["result"]["value"]
+        found = browser.evaluate(session, "document.querySelectorAll('#search-results li').length")
     assert found > 0
     assert page_errors(browser.events) == []
 

@@ -20,8 +20,8 @@ from gymnasium import spaces
 
 import acnomdp_envs  # noqa: F401  (registers the ids)
 from acnomdp_envs import MacroWrapper, MeasureWrapper
-from acnomdp_envs.defaults import TASKS
 from acnomdp_envs.seeding import STICKY_SALT as _STICKY_SALT
+from tests.utils import ALL_IDS
 
 
 class ControlLogEnv(gym.Env[np.ndarray, int]):
@@ -186,8 +186,8 @@ def test_bad_sticky_actions_name_the_parameter(bad: Any) -> None:
 
 def test_registered_ids_keep_p_zero_and_record_overrides() -> None:
     """Every id defaults to sticky_actions=0.0; an override lands in spec.kwargs."""
-    for task in TASKS.values():
-        assert gym.spec(task.env_id).kwargs["sticky_actions"] == 0.0
+    for env_id in ALL_IDS:
+        assert gym.spec(env_id).kwargs["sticky_actions"] == 0.0
     env = gym.make("ACNOMDP-Acrobot-v0", sticky_actions=0.1)
     assert env.spec is not None and env.spec.kwargs["sticky_actions"] == 0.1
     assert env.get_wrapper_attr("config").sticky_actions == 0.1
