@@ -8,10 +8,11 @@ and the leaderboard count success the same way:
 * LunarLander: ``landed`` (terminated on the +100 landing reward; a crash ends on -100);
 * CartPole: ``survive_time_limit``; Acrobot: ``reach_goal``; Pong: ``positive_return``.
 
-The rules themselves (:func:`is_success`) are the harness's; training does not import
-them from it: :func:`success_rule` builds the rule of a task once and it is *passed*
-to :class:`~baselines.train.Trainer` and :func:`~baselines.train.evaluate`
-(``success=``), which call it on every finished episode's ground truth.
+The rules themselves are the harness's :func:`leaderboard.tracks.is_success`, and this
+module is the one place in the baselines that reads them: :func:`success_rule` builds
+the rule of a task once, and it is *passed* to :class:`~baselines.train.Trainer` and
+:func:`~baselines.train.evaluate` (``success=``), which call it on every finished
+episode's ground truth; a caller may pass any other rule.
 
 Example:
     >>> import gymnasium as gym
