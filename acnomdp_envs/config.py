@@ -2,15 +2,30 @@
 
 All validation happens here, once, at construction: a wrapper never checks its
 configuration on the hot path.
+
+The fields of :class:`ACNOMDPConfig` are the one declaration of the settings, their
+types and their defaults. Every constructor takes them as ``cost`` plus
+``**settings: Unpack[ACNOMDPSettings]`` (typed keywords for type checkers),
+:data:`SETTING_DEFAULTS` and :func:`settings_signature` are derived from the fields, and
+the registry's kwargs from those; ``tests/test_settings.py`` checks that
+:class:`ACNOMDPSettings` lists exactly the fields, with their types.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
+import sys
 from dataclasses import asdict, dataclass
-from typing import Any, Literal, get_args
+from typing import Any, Literal, TypedDict, get_args
 
 import numpy as np
+
+if sys.version_info >= (3, 11):
+    from typing import Unpack as Unpack
+else:  # pragma: no cover - typing_extensions comes with gymnasium
+    from typing_extensions import Unpack as Unpack
 
 CostModel = Literal["bonus", "penalty"]
 RewardMode = Literal["withhold", "defer", "reveal"]
@@ -187,3 +202,69 @@ class ACNOMDPConfig:
     def as_kwargs(self) -> dict[str, Any]:
         """The configuration as plain keyword arguments (JSON-serialisable)."""
         return asdict(self)
+
+
+class ACNOMDPSettings(TypedDict, total=False):
+    """The keyword settings of every AC-NOMDP constructor: :class:`ACNOMDPConfig`'s fields
+    but ``cost`` (the one positional setting), for ``**settings: Unpack[ACNOMDPSettings]``.
+
+    Types only: the defaults are the dataclass's (:data:`SETTING_DEFAULTS`), and a test
+    checks these keys and types against its fields.
+    """
+
+    cost_model: CostModel
+    reward_mode: RewardMode
+    stale: StaleFill
+    noise_std: float
+    obs_flag: bool | None
+    obs_mode: ObsMode
+    action_encoding: ActionEncoding
+    max_repeat: int
+    time_limit: int | None
+    sticky_actions: float
+
+
+#: Every setting but ``cost``, with its default, in the dataclass's order.
+SETTING_DEFAULTS: dict[str, Any] = {
+    f.name: f.default for f in dataclasses.fields(ACNOMDPConfig) if f.name != "cost"
+}
+
+
+def settings_signature(*leading: inspect.Parameter) -> inspect.Signature:
+    """A constructor signature: ``leading`` parameters, ``cost``, then every setting.
+
+    What :func:`inspect.signature` (and the API docs) show for a constructor that takes
+    ``cost, **settings``: each setting as a keyword-only parameter with its default.
+
+    Example:
+        >>> str(settings_signature())[:60]
+        "(cost: 'float', *, cost_model: 'CostModel' = 'bonus', reward"
+    """
+    params = list(leading)
+    for f in dataclasses.fields(ACNOMDPConfig):
+        kind = (
+            inspect.Parameter.POSITIONAL_OR_KEYWORD
+            if f.name == "cost"
+            else inspect.Parameter.KEYWORD_ONLY
+        )
+        default = inspect.Parameter.empty if f.default is dataclasses.MISSING else f.default
+        params.append(inspect.Parameter(f.name, kind, default=default, annotation=f.type))
+    return inspect.Signature(params, return_annotation="None")
+
+
+def with_settings_signature(init: Any, *leading: str) -> Any:
+    """Give ``init`` (an ``__init__(self, *leading, cost, **settings)``) the full signature.
+
+    ``leading`` names the parameters before ``cost`` (``"env"``; keyword-only ones, such
+    as the vector wrapper's ``interface``, are kept from ``init``'s own signature).
+    """
+    own = inspect.signature(init).parameters
+    first = [own[name] for name in ("self", *leading)]
+    keyword_only = [p for name, p in own.items() if p.kind is inspect.Parameter.KEYWORD_ONLY]
+    sig = settings_signature(*first)
+    params = list(sig.parameters.values())
+    cost_at = next(i for i, p in enumerate(params) if p.name == "cost")
+    init.__signature__ = sig.replace(
+        parameters=[*params[: cost_at + 1], *keyword_only, *params[cost_at + 1 :]]
+    )
+    return init

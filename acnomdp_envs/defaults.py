@@ -16,6 +16,7 @@ from typing import Any, Literal
 import gymnasium as gym
 
 from acnomdp_envs._atari_games import ATARI_GAMES
+from acnomdp_envs.config import SETTING_DEFAULTS
 
 Extra = Literal["box2d", "atari"]
 
@@ -55,6 +56,17 @@ class TaskDefaults:
     def env_id(self) -> str:
         """The registered id, ``ACNOMDP-<Name>-v0``."""
         return f"ACNOMDP-{self.name}-v0"
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        """The id's default settings: the config's defaults, overridden by the task's own
+        (its ``time_limit``; a tabular task's ``cost_model`` and ``reward_mode``).
+
+        Example:
+            >>> TASKS["CartPole"].settings["time_limit"], TASKS["CartPole"].settings["stale"]
+            (200, 'last')
+        """
+        return {name: getattr(self, name, value) for name, value in SETTING_DEFAULTS.items()}
 
 
 def _load_derived_costs() -> dict[str, dict[str, Any]]:
@@ -129,3 +141,45 @@ def require_extra(task: TaskDefaults) -> None:
         ) from e
     if task.extra == "atari":
         gym.register_envs(imported)
+
+
+def resolve_cost(env_id: str, cost: float | None, default: float | None) -> float:
+    """``cost``, or the task's ``default`` where it is ``None`` (every factory's rule).
+
+    Example:
+        >>> resolve_cost("ACNOMDP-X-v0", None, 0.5), resolve_cost("ACNOMDP-X-v0", 2.0, 0.5)
+        (0.5, 2.0)
+    """
+    if cost is not None:
+        return cost
+    if default is None:
+        raise ValueError(f"{env_id} has no default cost (none derived); pass cost=...")
+    return default
+
+
+def resolve_task(
+    task: str, cost: float | None, settings: dict[str, Any]
+) -> tuple[TaskDefaults, float, dict[str, Any]]:
+    """A registered task's defaults applied to a factory's arguments (the one place).
+
+    Checks the name and the extra the task needs, takes the task's default cost where
+    ``cost`` is ``None`` and its default settings (:attr:`TaskDefaults.settings`) for
+    every setting not given. ``make_acnomdp`` and ``make_acnomdp_vector`` both call it.
+
+    Example:
+        >>> task, cost, settings = resolve_task("CartPole", None, {"reward_mode": "defer"})
+        >>> cost, settings["reward_mode"], settings["time_limit"]
+        (1.1, 'defer', 200)
+    """
+    if task not in TASKS:
+        raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
+    defaults = TASKS[task]
+    require_extra(defaults)
+    return (
+        defaults,
+        resolve_cost(defaults.env_id, cost, defaults.cost),
+        {
+            **defaults.settings,
+            **settings,
+        },
+    )

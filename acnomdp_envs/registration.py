@@ -7,7 +7,7 @@ from typing import Any
 import gymnasium as gym
 
 from acnomdp_envs.config import INTERFACES, check_choice
-from acnomdp_envs.defaults import TASKS, TaskDefaults, require_extra
+from acnomdp_envs.defaults import TASKS, TaskDefaults, resolve_task
 from acnomdp_envs.tabular.tasks import TABULAR_TASKS, register_base_envs
 from acnomdp_envs.wrappers import ACNOMDPWrapper, MacroWrapper, MeasureWrapper
 
@@ -49,25 +49,14 @@ def make_acnomdp(
         >>> env.action_space, env.spec.kwargs["interface"]
         (Discrete(6), 'macro')
     """
-    if task not in TASKS:
-        raise ValueError(f"task must be one of {sorted(TASKS)}; got {task!r}")
-    defaults: TaskDefaults = TASKS[task]
     check_choice("interface", interface, INTERFACES)
-    require_extra(defaults)
-    if cost is None:
-        if defaults.cost is None:
-            raise ValueError(
-                f"ACNOMDP-{task}-v0 has no default cost (derived_costs.json lacks it); "
-                f"pass cost=..."
-            )
-        cost = defaults.cost
+    defaults, cost, settings = resolve_task(task, cost, acnomdp_kwargs)
     kwargs = {**defaults.base_kwargs, **(base_kwargs or {})}
     base = gym.make(
         defaults.base_id, render_mode=render_mode, disable_env_checker=True, **kwargs
     ).unwrapped
-    acnomdp_kwargs.setdefault("time_limit", defaults.time_limit)
     wrapper_cls = MeasureWrapper if interface == "measure" else MacroWrapper
-    env = wrapper_cls(base, cost, **acnomdp_kwargs)
+    env = wrapper_cls(base, cost, **settings)
     env._registered_spec = True
     return env
 
@@ -87,21 +76,7 @@ def register_envs() -> None:
             id=task.env_id,
             entry_point=ENTRY_POINT,
             vector_entry_point=VECTOR_ENTRY_POINT if has_batched_implementation(task) else None,
-            kwargs={
-                "task": task.name,
-                "interface": "measure",
-                "cost": task.cost,
-                "cost_model": getattr(task, "cost_model", "bonus"),
-                "reward_mode": getattr(task, "reward_mode", "withhold"),
-                "stale": "last",
-                "noise_std": 0.1,
-                "obs_flag": None,
-                "obs_mode": "array",
-                "action_encoding": "flat",
-                "max_repeat": 3,
-                "time_limit": task.time_limit,
-                "sticky_actions": 0.0,
-            },
+            kwargs={"task": task.name, "interface": "measure", "cost": task.cost, **task.settings},
             # The AC-NOMDP wrapper validates every action (with a clear error) and
             # enforces reset-before-step itself, and check_env runs on every id in the
             # test suite: Gymnasium's passive checker and order enforcer would only add

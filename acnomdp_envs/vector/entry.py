@@ -19,7 +19,7 @@ from typing import Any
 from gymnasium.vector import VectorEnv
 
 from acnomdp_envs.config import INTERFACES, check_choice
-from acnomdp_envs.defaults import TASKS, require_extra
+from acnomdp_envs.defaults import TASKS, resolve_task
 from acnomdp_envs.registration import has_batched_implementation
 from acnomdp_envs.vector.wrapper import ACNOMDPVectorWrapper
 
@@ -59,13 +59,8 @@ def make_acnomdp_vector(
             f"no batched implementation of {task!r}: use vectorization_mode='sync' or "
             f"'async' (batched: CartPole and the {len(batched) - 1} ALE games)"
         )
-    defaults = TASKS[task]
     check_choice("interface", interface, INTERFACES)
-    require_extra(defaults)
-    if cost is None:
-        if defaults.cost is None:
-            raise ValueError(f"ACNOMDP-{task}-v0 has no default cost; pass cost=...")
-        cost = defaults.cost
+    defaults, cost, settings = resolve_task(task, cost, acnomdp_kwargs)
     base: VectorEnv  # type: ignore[type-arg]
     if task == "CartPole":
         from acnomdp_envs.envs.cartpole import CartPoleBatchVectorEnv
@@ -85,10 +80,9 @@ def make_acnomdp_vector(
             raise ValueError("the vector Atari envs do not render; use render_mode=None")
         protocol = vector_protocol(defaults.base_kwargs, dict(base_kwargs or {}))
         game = protocol.pop("game")
-        if interface == "measure" and acnomdp_kwargs.get("time_limit", defaults.time_limit) is None:
+        if interface == "measure" and settings["time_limit"] is None:
             # Every sub-env steps on every call: ale-py's own vector env (one thread pool).
             base = import_atari_vector_env()(game, num_envs, **protocol)
         else:  # sub-envs must be able to wait (macro) or be reset alone (a time limit)
             base = AtariBatchVectorEnv(game, num_envs, **protocol)
-    acnomdp_kwargs.setdefault("time_limit", defaults.time_limit)
-    return ACNOMDPVectorWrapper(base, cost, interface=interface, **acnomdp_kwargs)  # type: ignore[arg-type]
+    return ACNOMDPVectorWrapper(base, cost, interface=interface, **settings)  # type: ignore[arg-type]
