@@ -24,7 +24,56 @@ from typing import Any
 
 import numpy as np
 
+from acnomdp_envs.codegen import compile_function
 from acnomdp_envs.config import COST_MODELS, REWARD_MODES, CostModel, RewardMode, check_choice
+from acnomdp_envs.info import decision_info
+
+#: One env step of the payment table above, as statements: the only implementation of
+#: the table. :meth:`RewardAccountant.pay` is compiled from it and the single-env hot
+#: paths (:mod:`acnomdp_envs.decision`) inline it. In: ``acc`` (the accountant), ``r``
+#: (the float reward), ``measured``, ``done``, ``applied`` (the control); out:
+#: ``paid``, ``intrinsic``, ``extrinsic`` and the accountant's updated counts and log.
+#: The reward mode is an int
+#: (0 withhold, 1 defer, 2 reveal): an int compare is the cheapest branch.
+PAY_SOURCE = """\
+acc.env_steps += 1
+acc.extrinsic_return += r
+if measured:
+    acc.measurements += 1
+    intrinsic = acc._measured_intrinsic
+    if acc.deferred:
+        extrinsic = r + acc.deferred
+        acc.deferred = 0.0
+    else:
+        extrinsic = r
+else:
+    intrinsic = acc._unmeasured_intrinsic
+    if done:
+        extrinsic = r + acc.deferred
+        acc.deferred = 0.0
+    elif acc._mode == 0:
+        extrinsic = 0.0
+        acc.withheld += r
+    elif acc._mode == 1:
+        extrinsic = 0.0
+        acc.deferred += r
+    else:
+        extrinsic = r
+paid = intrinsic + extrinsic
+acc.step_log.append((measured, r, paid, applied))
+"""
+
+_PAY_DOC = """Account one env step; return ``(paid, intrinsic_paid, extrinsic_paid)``.
+
+Args:
+    r_ext: The base env's (true) reward for the step.
+    measured: Whether the step's next state is measured.
+    done: Whether the step ended the episode (terminated or truncated).
+    control: The control the base env was given (for ``step_control``; ``None``
+        where the caller records no controls).
+
+Compiled from :data:`PAY_SOURCE`, the statements the single-env hot paths inline.
+"""
 
 
 @dataclass(frozen=True)
@@ -203,54 +252,24 @@ class RewardAccountant:
             >>> acc.step_info(False, intrinsic, extrinsic, 1)["episode_env_steps"]
             1
         """
-        return {
-            "measured": measured,
-            "reward_intrinsic": intrinsic,
-            "reward_extrinsic": extrinsic,
-            "env_steps": env_steps,
-            "episode_measurements": self.measurements,
-            "episode_decisions": self.decisions,
-            "episode_env_steps": self.env_steps,
-        }
+        return decision_info(
+            measured,
+            intrinsic,
+            extrinsic,
+            env_steps,
+            self.measurements,
+            self.decisions,
+            self.env_steps,
+        )
 
-    def pay(
-        self, r_ext: float, measured: bool, done: bool, control: Any = None
-    ) -> tuple[float, float, float]:
-        """Account one env step; return ``(paid, intrinsic_paid, extrinsic_paid)``.
-
-        Args:
-            r_ext: The base env's (true) reward for the step.
-            measured: Whether the step's next state is measured.
-            done: Whether the step ended the episode (terminated or truncated).
-            control: The control the base env was given (for ``step_control``; ``None``
-                where the caller records no controls).
-        """
-        self.env_steps += 1
-        self.extrinsic_return += r_ext
-        if measured:
-            self.measurements += 1
-            intrinsic = self._measured_intrinsic
-            if self.deferred:
-                extrinsic = r_ext + self.deferred
-                self.deferred = 0.0
-            else:
-                extrinsic = r_ext
-        else:
-            intrinsic = self._unmeasured_intrinsic
-            if done:
-                extrinsic = r_ext + self.deferred
-                self.deferred = 0.0
-            elif self._mode == 0:
-                extrinsic = 0.0
-                self.withheld += r_ext
-            elif self._mode == 1:
-                extrinsic = 0.0
-                self.deferred += r_ext
-            else:
-                extrinsic = r_ext
-        paid = intrinsic + extrinsic
-        self.step_log.append((measured, r_ext, paid, control))
-        return paid, intrinsic, extrinsic
+    pay = compile_function(
+        "pay",
+        "self, r_ext: float, measured: bool, done: bool, control: Any = None",
+        f"acc, r, applied = self, r_ext, control\n{PAY_SOURCE}return paid, intrinsic, extrinsic\n",
+        {"__name__": __name__, "Any": Any},
+        doc=_PAY_DOC,
+        qualname="RewardAccountant.pay",
+    )
 
     def snapshot(self) -> EpisodeGroundTruth:
         """The ground truth of the current episode, as an immutable record."""

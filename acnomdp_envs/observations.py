@@ -89,6 +89,23 @@ def nearest_to_zero(space: spaces.Space[Any]) -> Any:
     )
 
 
+def noisy_fill(last: np.ndarray, noise: np.ndarray, space: spaces.Box) -> np.ndarray:
+    """The ``"noisy"`` fill: ``last`` plus ``noise``, rounded for integer spaces, clipped.
+
+    Works on one observation or a batch of them (``space`` is the single space).
+
+    Example:
+        >>> box = spaces.Box(0, 10, (2,), np.int64)
+        >>> noisy_fill(np.array([1, 9]), np.array([0.4, 2.0]), box)
+        array([ 1, 10])
+    """
+    noisy = last.astype(np.float64) + noise
+    if np.issubdtype(space.dtype, np.integer):
+        noisy = np.rint(noisy)
+    result: np.ndarray = np.clip(noisy, space.low, space.high).astype(space.dtype)
+    return result
+
+
 class ObservationFormatter:
     """Builds the agent's observation from fresh measurements and stale fills.
 
@@ -209,10 +226,7 @@ class ObservationFormatter:
         space = self.base_space
         assert isinstance(space, spaces.Box)
         last = self._buf_base if self.obs_flag else self._last
-        noisy = last.astype(np.float64) + self._rng.normal(0.0, self.noise_std, last.shape)
-        if np.issubdtype(space.dtype, np.integer):
-            noisy = np.rint(noisy)
-        return np.clip(noisy, space.low, space.high).astype(space.dtype)
+        return noisy_fill(last, self._rng.normal(0.0, self.noise_std, last.shape), space)
 
     # ``stale(steps_since_measurement)`` is bound in ``__init__`` to one of these:
     # the observation of an unmeasured step, which reveals nothing about the state.

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from acnomdp_envs.accounting import EpisodeGroundTruth, RewardAccountant
-from acnomdp_envs.actions import InvalidActionError, MacroActionCodec, MeasureActionCodec
+from acnomdp_envs.accounting import EpisodeGroundTruth
+from acnomdp_envs.actions import InvalidActionError
 from acnomdp_envs.config import (
     INTERFACES,
     ACNOMDPConfig,
@@ -28,9 +28,13 @@ from acnomdp_envs.config import (
     check_choice,
     check_probability,
 )
+from acnomdp_envs.decision import Decision
+from acnomdp_envs.info import BASE_INFO, reset_info
 from acnomdp_envs.multiagent.errors import UnknownAgentError
-from acnomdp_envs.observations import ObservationFormatter
 from acnomdp_envs.seeding import agent_rng
+
+#: The macro interface's extra multi-agent info key: whether the agent must act now.
+NEEDS_ACTION = "needs_action"
 
 #: The per-agent keyword arguments and their defaults: every field of
 #: :class:`~acnomdp_envs.config.ACNOMDPConfig` but ``cost`` (required, no default) and
@@ -145,15 +149,17 @@ def copy_observation(obs: Any) -> Any:
     return copy.deepcopy(obs)
 
 
-class AgentSlot:
+class AgentSlot(Decision):
     """One agent's AC-NOMDP layer inside a multi-agent wrapper.
 
-    Holds the agent's config, accountant, observation formatter and action codec, and
-    the state of its open decision: the control being applied, its measure bit
-    (measure interface) or repeat count ``k`` (macro interface), the env steps taken
-    and the rewards paid so far. The wrappers call :meth:`reset`, :meth:`decide`,
-    :meth:`pay` and :meth:`close`; the semantics of one agent are exactly those of
-    :class:`~acnomdp_envs.MeasureWrapper` / :class:`~acnomdp_envs.MacroWrapper`.
+    The core :class:`~acnomdp_envs.decision.Decision` (config, accountant, observation
+    formatter, codec and the open decision: the control being applied, its measure bit
+    or repeat count ``k``, the env steps taken and the rewards paid so far) plus what a
+    multi-agent env adds: the agent's name in errors, its RNG stream, the observation
+    last delivered, the AEC bookkeeping and ``info["needs_action"]`` (macro). The
+    wrappers call :meth:`reset`, :meth:`decide`, :meth:`pay` and :meth:`close`; the
+    semantics of one agent are exactly those of :class:`~acnomdp_envs.MeasureWrapper` /
+    :class:`~acnomdp_envs.MacroWrapper`.
 
     Args:
         agent: The agent's name (used in error messages).
@@ -178,31 +184,15 @@ class AgentSlot:
     """
 
     __slots__ = (
-        "acc",
         "action_space",
         "agent",
-        "codec",
-        "config",
-        "control",
-        "done",
-        "extrinsic",
-        "fmt",
         "index",
-        "intrinsic",
-        "k",
-        "macro",
-        "measure",
         "obs",
         "observation_space",
-        "paid",
         "pending",
         "pre_first",
         "pre_reward",
-        "rng",
         "stale",
-        "step_rewards",
-        "steps_since",
-        "taken",
     )
 
     def __init__(
@@ -214,58 +204,28 @@ class AgentSlot:
         observation_space: spaces.Space[Any],
         action_space: spaces.Space[Any],
     ) -> None:
-        self.agent = agent
-        self.index = index
-        self.config = config
-        self.macro = interface == "macro"
-        self.acc = RewardAccountant(
-            config.cost, config.cost_model, config.reward_mode, one_step=not self.macro
-        )
         try:
-            self.fmt = ObservationFormatter(
-                observation_space,
-                config.stale,
-                bool(config.obs_flag),
-                config.obs_mode,
-                config.noise_std,
-            )
-            self.codec: MeasureActionCodec | MacroActionCodec = (
-                MacroActionCodec(action_space, config.action_encoding, config.max_repeat)
-                if self.macro
-                else MeasureActionCodec(action_space, config.action_encoding)
-            )
+            super().__init__(config, interface, observation_space, action_space)
         except ValueError as e:
             raise ValueError(f"agent {agent!r}: {e}") from None
+        self.agent = agent
+        self.index = index
         #: The spaces the agent sees (cached: ``observation_space(agent)`` is this object).
         self.observation_space = self.fmt.observation_space
         self.action_space = self.codec.space
-        self.rng = np.random.default_rng()
-        self.control: Any = None
-        self.measure = True
-        self.k = 1
-        self.taken = 0
-        self.done = False  # whether the agent's episode has ended
-        self.step_rewards: list[float] = []
-        self.paid = self.intrinsic = self.extrinsic = 0.0
         self.pending = 0.0  # AEC: base reward since the last env step of this agent
         self.pre_first = False  # AEC: no decision yet this episode
         self.pre_reward = 0.0  # AEC: reward received before the first decision
         self.obs: Any = None  # the observation last delivered
         self.stale = False  # whether the agent's current observation is stale
-        self.steps_since = 0
 
     # ---------------------------------------------------------------- episode
-    def reset(self, seed: int | None, obs: Any, base_info: Any) -> tuple[Any, dict[str, Any]]:
+    def reset(  # type: ignore[override]
+        self, seed: int | None, obs: Any, base_info: Any
+    ) -> tuple[Any, dict[str, Any]]:
         """Start an episode; return the measured, free reset observation and its info."""
-        if seed is not None:
-            self.rng = agent_rng(seed, self.index)
-        self.acc.reset()
-        self.fmt.reset(self.rng)
-        self.control = None
-        self.taken = 0
-        self.done = False
+        Decision.reset(self, None if seed is None else agent_rng(seed, self.index), obs)
         self.pending = self.pre_reward = 0.0
-        self.steps_since = 0
         self.stale = False
         return self.first_turn(obs, base_info)
 
@@ -275,15 +235,11 @@ class AgentSlot:
         The reset observation; an AEC agent gets it again, fresh, at its first turn.
         """
         self.obs = self.fmt.fresh(obs)
-        info: dict[str, Any] = {
-            "measured": True,
-            "episode_measurements": 0,
-            "episode_decisions": 0,
-            "episode_env_steps": 0,
-        }
+        info = reset_info(base_info)
         if self.macro:
-            info["needs_action"] = True
-        info["base_info"] = base_info
+            del info[BASE_INFO]
+            info[NEEDS_ACTION] = True
+            info[BASE_INFO] = base_info
         return self.obs, info
 
     @property
@@ -320,18 +276,9 @@ class AgentSlot:
     def decide(self, action: Any) -> Any:
         """Open a decision: decode and validate ``action``; return the base control."""
         try:
-            control, second = self.codec.decode(action)
+            return Decision.decide(self, action)
         except InvalidActionError as e:
             raise InvalidActionError(f"agent {self.agent!r}: {e}") from None
-        if self.macro:
-            self.k = int(second)
-        else:
-            self.measure = bool(second)
-        self.control = control
-        self.taken = 0
-        self.step_rewards = []
-        self.paid = self.intrinsic = self.extrinsic = 0.0
-        return control
 
     def validate(self, action: Any) -> None:
         """Raise :class:`InvalidActionError` unless ``action`` is in the action space."""
@@ -340,42 +287,17 @@ class AgentSlot:
         except InvalidActionError as e:
             raise InvalidActionError(f"agent {self.agent!r}: {e}") from None
 
-    @property
-    def open_unmeasured(self) -> bool:
-        """Whether the env step the agent is now in will end unmeasured (if not done)."""
-        if self.control is None:
-            return False
-        return self.taken + 1 < self.k if self.macro else not self.measure
-
-    def pay(self, r_ext: float, terminated: bool = False, truncated: bool = False) -> bool:
+    def pay(  # type: ignore[override]
+        self, r_ext: float, terminated: bool = False, truncated: bool = False
+    ) -> bool:
         """Account one env step of the open decision; return whether the decision closes.
 
         ``terminated`` / ``truncated``: the step ended the agent's episode (recorded in
         its ground truth, as the single-agent wrappers do).
         """
-        done = terminated or truncated
-        last = self.taken + 1 >= self.k if self.macro else True
-        measured = (last or done) if self.macro else self.measure
-        paid, intrinsic, extrinsic = self.acc.pay(r_ext, measured, done)
-        if done:
-            self.finish(terminated, truncated)
-        if not measured:
-            self.stale = True  # the state this step ended in is one the agent did not see
-        self.taken += 1
-        self.paid += paid
-        self.intrinsic += intrinsic
-        self.extrinsic += extrinsic
-        if self.macro:
-            self.step_rewards.append(paid)
-            return last or done
-        return True
-
-    def finish(self, terminated: bool, truncated: bool) -> None:
-        """Record that the agent's episode ended (its ground truth's two flags)."""
-        acc = self.acc
-        acc.terminated = terminated
-        acc.truncated = truncated
-        self.done = True
+        if not self.measures(terminated or truncated):
+            self.stale = True  # the state this step ends in is one the agent does not see
+        return Decision.pay(self, r_ext, terminated, truncated)
 
     def close(self, obs: Any, base_info: Any) -> tuple[Any, float, dict[str, Any]]:
         """Close the decision: the observation, the reward paid and the info the agent gets.
@@ -384,28 +306,14 @@ class AgentSlot:
         the decision's last step was measured (pass ``None`` otherwise). A macro agent
         whose episode has ended gets ``info["needs_action"] is False``.
         """
-        acc = self.acc
-        measured = self.macro or self.measure
-        if measured:
-            self.steps_since = 0
-            self.stale = False
-            self.obs = self.fmt.fresh(obs)
-        else:
-            self.steps_since += 1
-            self.stale = True
-            self.obs = self.fmt.stale(self.steps_since)
+        out, paid, info = Decision.close(self, obs, base_info)
+        self.obs = out
+        self.stale = not (self.macro or self.measure)
         if self.macro:
-            acc.end_decision(self.taken)
-        info = acc.step_info(measured, self.intrinsic, self.extrinsic, self.taken)
-        if self.macro:
-            info["step_rewards"] = tuple(self.step_rewards)
-            info["repeat"] = self.k
-            info["needs_action"] = not self.done
-        if measured:
-            info["base_info"] = base_info
-        paid = self.paid
-        self.control = None
-        return self.obs, paid, info
+            base = info.pop(BASE_INFO)
+            info[NEEDS_ACTION] = not self.done
+            info[BASE_INFO] = base
+        return out, paid, info
 
     def running(self) -> tuple[Any, dict[str, Any]]:
         """The observation and info of an agent whose macro step is still running.
@@ -415,5 +323,5 @@ class AgentSlot:
         self.stale = True
         obs = self.fmt.stale(self.taken)
         info = self.acc.step_info(False, 0.0, 0.0, 0)
-        info["needs_action"] = False
+        info[NEEDS_ACTION] = False
         return obs, info

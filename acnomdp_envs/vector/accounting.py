@@ -118,8 +118,10 @@ class BatchAccountant:
         measured: BoolArray,
         done: BoolArray,
         control: npt.NDArray[Any] | None = None,
+        active: BoolArray | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Every sub-env takes one env step; return ``(paid, intrinsic, extrinsic)``.
+        """One env step of every sub-env, or of the ``active`` ones; ``(paid, intrinsic,
+        extrinsic)``.
 
         Args:
             r: The true extrinsic rewards (float64; kept by reference in the log).
@@ -127,10 +129,18 @@ class BatchAccountant:
             done: Whether each step ended its episode.
             control: The controls applied, one row per sub-env (kept by reference:
                 pass an array nobody changes), for the ground truth's ``step_control``.
+            active: The sub-envs that take a step (``None``: every one). The others pay
+                0 and keep their state; ``measured`` and ``done`` must be False there.
         """
-        self.env_steps += 1
+        if active is None:
+            self.env_steps += 1
+            unmeasured_intrinsic: Any = self._unmeasured_intrinsic
+        else:
+            self.env_steps += active
+            unmeasured_intrinsic = np.where(active, self._unmeasured_intrinsic, 0.0)
+            r = np.where(active, r, 0.0)
         self.measurements += measured
-        intrinsic = np.where(measured, self._measured_intrinsic, self._unmeasured_intrinsic)
+        intrinsic = np.where(measured, self._measured_intrinsic, unmeasured_intrinsic)
         mode = self._mode
         if mode == 0:  # withhold: paid when measured or at the episode's end
             extrinsic = np.where(measured | done, r, 0.0)
@@ -139,10 +149,15 @@ class BatchAccountant:
         else:  # defer: held until the next measured step or the episode's end
             pay_now = measured | done
             extrinsic = np.where(pay_now, r + self.deferred, 0.0)
-            self.deferred = np.where(pay_now, 0.0, self.deferred + r)
+            held = (
+                self.deferred + r
+                if active is None
+                else np.where(active, self.deferred + r, self.deferred)
+            )
+            self.deferred = np.where(pay_now, 0.0, held)
         self._log_measured.append(measured.copy())
         self._log_reward.append(r)
-        self._log_active.append(None)
+        self._log_active.append(None if active is None else active.copy())
         self._log_control.append(control)
         return intrinsic + extrinsic, intrinsic, extrinsic
 
@@ -154,35 +169,8 @@ class BatchAccountant:
         active: BoolArray,
         control: npt.NDArray[Any] | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Only the ``active`` sub-envs take an env step; the others pay 0 and keep state.
-
-        ``measured`` and ``done`` must be False outside ``active``; ``control`` as for
-        :meth:`pay`.
-        """
-        self.env_steps += active
-        self.measurements += measured
-        intrinsic = np.where(
-            measured,
-            self._measured_intrinsic,
-            np.where(active, self._unmeasured_intrinsic, 0.0),
-        )
-        r = np.where(active, r, 0.0)
-        mode = self._mode
-        pay_now = measured | done
-        if mode == 0:
-            extrinsic = np.where(pay_now, r, 0.0)
-        elif mode == 2:
-            extrinsic = r.copy()
-        else:
-            extrinsic = np.where(pay_now, r + self.deferred, 0.0)
-            self.deferred = np.where(
-                pay_now, 0.0, np.where(active, self.deferred + r, self.deferred)
-            )
-        self._log_measured.append(measured.copy())
-        self._log_reward.append(r)
-        self._log_active.append(active.copy())
-        self._log_control.append(control)
-        return intrinsic + extrinsic, intrinsic, extrinsic
+        """:meth:`pay` with an ``active`` mask (kept for callers of the earlier name)."""
+        return self.pay(r, measured, done, control, active)
 
     def end_decisions(self, taken: IntArray, deciding: BoolArray) -> None:
         """Record one macro decision (after its steps were paid): ``taken[i]`` env steps."""

@@ -32,6 +32,7 @@ from acnomdp_envs.observations import (
     ObservationFormatter,
     flag_on_value,
     nearest_to_zero,
+    noisy_fill,
 )
 
 BoolArray = npt.NDArray[np.bool_]
@@ -166,10 +167,8 @@ class BatchObservationFormatter:
         # noisy: last measured plus Gaussian noise, kept inside the space (as the core)
         space = self.base_space
         assert isinstance(space, spaces.Box) and self._noise is not None
-        noisy = self.last[stale].astype(np.float64) + self._noise.take_distinct(stale, unmeasured)
-        if np.issubdtype(space.dtype, np.integer):
-            noisy = np.rint(noisy)
-        out[stale] = np.clip(noisy, space.low, space.high).astype(space.dtype)
+        noise = self._noise.take_distinct(stale, unmeasured)
+        out[stale] = noisy_fill(self.last[stale], noise, space)
         return out
 
     def build(self, measured: BoolArray, since: npt.NDArray[np.int64] | None = None) -> Any:

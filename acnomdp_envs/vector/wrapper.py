@@ -41,12 +41,10 @@ from acnomdp_envs.accounting import EpisodeGroundTruth
 from acnomdp_envs.actions import MacroActionCodec, MeasureActionCodec
 from acnomdp_envs.config import (
     ACNOMDPConfig,
-    ActionEncoding,
-    CostModel,
+    ACNOMDPSettings,
     Interface,
-    ObsMode,
-    RewardMode,
-    StaleFill,
+    Unpack,
+    with_settings_signature,
 )
 from acnomdp_envs.envs.protocol import PausableVectorEnv
 from acnomdp_envs.seeding import STICKY_BLOCK, fill_rng, sticky_rng, sub_env_seeds
@@ -97,31 +95,10 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         cost: float,
         *,
         interface: Interface = "measure",
-        cost_model: CostModel = "bonus",
-        reward_mode: RewardMode = "withhold",
-        stale: StaleFill = "last",
-        noise_std: float = 0.1,
-        obs_flag: bool | None = None,
-        obs_mode: ObsMode = "array",
-        action_encoding: ActionEncoding = "flat",
-        max_repeat: int = 3,
-        time_limit: int | None = None,
-        sticky_actions: float = 0.0,
+        **settings: Unpack[ACNOMDPSettings],
     ) -> None:
         super().__init__(env)
-        self.config = ACNOMDPConfig(
-            cost=cost,
-            cost_model=cost_model,
-            reward_mode=reward_mode,
-            stale=stale,
-            noise_std=noise_std,
-            obs_flag=obs_flag,
-            obs_mode=obs_mode,
-            action_encoding=action_encoding,
-            max_repeat=max_repeat,
-            time_limit=time_limit,
-            sticky_actions=sticky_actions,
-        ).with_interface_defaults(interface)
+        self.config = ACNOMDPConfig(cost=cost, **settings).with_interface_defaults(interface)
         cfg = self.config
         self.interface: Interface = interface
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
@@ -408,7 +385,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
                     env.end_episodes(hit)
             done = (terminated | truncated) & active
             measured = active & (done | (k == j + 1))
-            paid, intrinsic, extrinsic = acc.pay_active(r, measured, done, active, applied)
+            paid, intrinsic, extrinsic = acc.pay(r, measured, done, applied, active)
             step_rewards[:, j] = paid
             total += paid
             intrinsic_sum += intrinsic
@@ -482,6 +459,9 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         if not self._cache_frames:
             return self.env.render()
         return tuple(f.copy() if isinstance(f, np.ndarray) else f for f in self._frames)
+
+
+with_settings_signature(ACNOMDPVectorWrapper.__init__, "env")
 
 
 def _uniforms(rng: np.random.Generator, b: int) -> npt.NDArray[np.float64]:

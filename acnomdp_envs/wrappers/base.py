@@ -2,27 +2,27 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
-from acnomdp_envs.accounting import EpisodeGroundTruth, RewardAccountant
+from acnomdp_envs.accounting import EpisodeGroundTruth
 from acnomdp_envs.blind import blind_stepper
 from acnomdp_envs.config import (
+    SETTING_DEFAULTS,
     ACNOMDPConfig,
-    ActionEncoding,
-    CostModel,
+    ACNOMDPSettings,
     Interface,
-    ObsMode,
-    RewardMode,
-    StaleFill,
+    Unpack,
+    with_settings_signature,
 )
-from acnomdp_envs.observations import ObservationFormatter
-from acnomdp_envs.seeding import STICKY_BLOCK, fill_rng, sticky_rng
+from acnomdp_envs.decision import Decision
+from acnomdp_envs.info import BASE_INFO
+from acnomdp_envs.seeding import fill_rng, sticky_rng
 
-#: "No control applied yet this episode" (the first step never sticks).
-_NO_CONTROL: Any = object()
+StepResult = tuple[Any, float, bool, bool, dict[str, Any]]
 
 
 def copy_frame(frame: Any) -> Any:
@@ -33,9 +33,11 @@ def copy_frame(frame: Any) -> Any:
 class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorArgs):
     """Base class of :class:`MeasureWrapper` and :class:`MacroWrapper`.
 
-    Holds the :class:`~acnomdp_envs.config.ACNOMDPConfig`, the reward accountant and
-    the observation formatter, and implements ``reset``, ``render`` and the env-side
-    ground truth. Subclasses implement ``step``.
+    Holds the :class:`~acnomdp_envs.config.ACNOMDPConfig` and the
+    :class:`~acnomdp_envs.decision.Decision` (accountant, observation formatter, codec)
+    and implements ``reset``, ``render`` and the env-side ground truth. ``step`` is the
+    decision state machine compiled at construction for the subclass's interface
+    (:func:`~acnomdp_envs.decision.measure_step`, :func:`~acnomdp_envs.decision.macro_step`).
 
     The ground truth (:attr:`ground_truth`, :attr:`last_base_info`) lives on the
     wrapper for an evaluation harness; nothing of it reaches the agent.
@@ -44,83 +46,75 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
     interface: ClassVar[Interface]
 
     def __init__(
-        self,
-        env: gym.Env[Any, Any],
-        cost: float,
-        *,
-        cost_model: CostModel = "bonus",
-        reward_mode: RewardMode = "withhold",
-        stale: StaleFill = "last",
-        noise_std: float = 0.1,
-        obs_flag: bool | None = None,
-        obs_mode: ObsMode = "array",
-        action_encoding: ActionEncoding = "flat",
-        max_repeat: int = 3,
-        time_limit: int | None = None,
-        sticky_actions: float = 0.0,
+        self, env: gym.Env[Any, Any], cost: float, **settings: Unpack[ACNOMDPSettings]
     ) -> None:
+        # Recorded as given (every setting, defaults included): spec.make() remakes it.
         gym.utils.RecordConstructorArgs.__init__(
-            self,
-            cost=cost,
-            cost_model=cost_model,
-            reward_mode=reward_mode,
-            stale=stale,
-            noise_std=noise_std,
-            obs_flag=obs_flag,
-            obs_mode=obs_mode,
-            action_encoding=action_encoding,
-            max_repeat=max_repeat,
-            time_limit=time_limit,
-            sticky_actions=sticky_actions,
+            self, cost=cost, **{**SETTING_DEFAULTS, **settings}
         )
         gym.Wrapper.__init__(self, env)
-        self.config = ACNOMDPConfig(
-            cost=cost,
-            cost_model=cost_model,
-            reward_mode=reward_mode,
-            stale=stale,
-            noise_std=noise_std,
-            obs_flag=obs_flag,
-            obs_mode=obs_mode,
-            action_encoding=action_encoding,
-            max_repeat=max_repeat,
-            time_limit=time_limit,
-            sticky_actions=sticky_actions,
-        ).with_interface_defaults(self.interface)
-        cfg = self.config
-        self._accountant = RewardAccountant(
-            cfg.cost, cfg.cost_model, cfg.reward_mode, one_step=self.interface == "measure"
+        self.config = ACNOMDPConfig(cost=cost, **settings).with_interface_defaults(self.interface)
+        self._decision = Decision(
+            self.config, self.interface, env.observation_space, env.action_space
         )
-        self._formatter = ObservationFormatter(
-            env.observation_space,
-            cfg.stale,
-            bool(cfg.obs_flag),
-            cfg.obs_mode,
-            cfg.noise_std,
-        )
+        self._accountant = self._decision.acc
+        self._formatter = self._decision.fmt
+        self._codec = self._decision.codec
         self.observation_space = self._formatter.observation_space
-        self._time_limit = cfg.time_limit or 0  # 0: no limit of our own
-        self._rng = np.random.default_rng()
-        # Sticky actions: checked once per env step (a bool) and nothing else at p = 0.
-        self._sticky = cfg.sticky_actions > 0
-        self._sticky_p = cfg.sticky_actions
-        self._sticky_rng = np.random.default_rng()
-        self._sticky_draws: list[float] = []
-        self._sticky_next = 0
-        self._prev_control: Any = _NO_CONTROL
-        self._steps_since_measurement = 0
-        self._needs_reset = True
+        self.action_space = self._codec.space
         self._frame: Any = None
         self._cache_frames = env.render_mode not in (None, "human")
-        #: The base env's info of the most recent env step (env-side only).
-        self.last_base_info: dict[str, Any] = {}
         # Unmeasured steps skip building the observation where the base env allows it.
         stepper = blind_stepper(env)
         self._env_step = env.step  # bound once: the hot path looks up no attributes
-        self._blind_step = stepper.step if stepper is not None else env.step
-        self._observe_now = stepper.observe if stepper is not None else None
+        self.__blind_step: Callable[[Any], Any] = stepper.step if stepper is not None else env.step
+        self.__observe_now: Callable[[], Any] | None = (
+            stepper.observe if stepper is not None else None
+        )
         #: Set by the registry's entry point: ``spec`` is then the registered one.
         self._registered_spec = False
+        self._compile()
+
+    # --------------------------------------------------------------- step
+    def _compile(self) -> None:
+        """(Re)build ``step``: the flat, compiled decision of the subclass's interface."""
+        self.step: Callable[[Any], StepResult] = self._compile_step()  # type: ignore[method-assign,assignment]
+
+    def _compile_step(self) -> Callable[[Any], StepResult]:
+        raise NotImplementedError
+
+    def step(self, action: Any) -> StepResult:
+        """One decision (replaced at construction by its compiled, flat form)."""
+        return self._compile_step()(action)
+
+    @property
+    def _blind_step(self) -> Callable[[Any], Any]:
+        """Steps the base env without building its observation (unmeasured steps)."""
+        return self.__blind_step
+
+    @_blind_step.setter
+    def _blind_step(self, stepper: Callable[[Any], Any]) -> None:
+        self.__blind_step = stepper
+        self._compile()
+
+    @property
+    def _observe_now(self) -> Callable[[], Any] | None:
+        """Fetches the observation a blind step skipped (``None``: every step builds it)."""
+        return self.__observe_now
+
+    @_observe_now.setter
+    def _observe_now(self, observe: Callable[[], Any] | None) -> None:
+        self.__observe_now = observe
+        self._compile()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state.pop("step", None)  # a compiled function: rebuilt on unpickling
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._compile()
 
     # ---------------------------------------------------------------- spec
     @property
@@ -142,26 +136,14 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
     ) -> tuple[Any, dict[str, Any]]:
         """Reset the base env; the reset observation is measured and free."""
         obs, base_info = self.env.reset(seed=seed, options=options)
-        if seed is not None:
-            self._rng = fill_rng(seed)
-            if self._sticky:
-                self._sticky_rng = sticky_rng(seed)
-                self._sticky_draws, self._sticky_next = [], 0
-        self._prev_control = _NO_CONTROL
-        self._accountant.reset()
-        self._formatter.reset(self._rng)
-        self._steps_since_measurement = 0
-        self._needs_reset = False
-        self.last_base_info = base_info
+        decision = self._decision
+        if seed is not None and self.config.sticky_actions > 0:
+            decision.seed_sticky(sticky_rng(seed))
+        out, info = decision.reset(None if seed is None else fill_rng(seed), obs)
+        decision.last_base_info = base_info
         self._on_measured()
-        info = {
-            "measured": True,
-            "episode_measurements": 0,
-            "episode_decisions": 0,
-            "episode_env_steps": 0,
-            "base_info": base_info,
-        }
-        return self._formatter.fresh(obs), info
+        info[BASE_INFO] = base_info
+        return out, info
 
     # -------------------------------------------------------------- render
     def _on_measured(self) -> None:
@@ -180,48 +162,11 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         return copy_frame(self._frame)
 
     # ------------------------------------------------------------- helpers
-    def _sticky_control(self, control: Any) -> Any:
-        """The control to apply this env step under ``sticky_actions`` (p > 0 only).
-
-        One uniform ``u`` from the sticky RNG per env step; if ``u < p`` and a control
-        was applied earlier this episode, that control is applied again.
-        """
-        i = self._sticky_next
-        if i == len(self._sticky_draws):
-            self._sticky_draws, i = self._sticky_rng.random(STICKY_BLOCK).tolist(), 0
-        self._sticky_next = i + 1
-        prev = self._prev_control
-        if self._sticky_draws[i] < self._sticky_p and prev is not _NO_CONTROL:
-            self._accountant.sticky_repeats += 1
-            return prev
-        self._prev_control = control
-        return control
-
-    def _check_can_step(self) -> None:
-        if self._needs_reset:
-            raise gym.error.ResetNeeded(
-                "step() called before reset() or after the episode ended; call reset()"
-            )
-
-    def _finish(self, terminated: bool, truncated: bool) -> None:
-        acc = self._accountant
-        acc.terminated = terminated
-        acc.truncated = truncated
-        self._needs_reset = True
-
-    def _info(
-        self,
-        measured: bool,
-        intrinsic: float,
-        extrinsic: float,
-        env_steps: int,
-        base_info: dict[str, Any] | None,
-    ) -> dict[str, Any]:
-        """The agent-visible info of a step: what was paid and the running counts.
-
-        ``base_info`` (the base env's own info) is included only for measured steps.
-        """
-        info = self._accountant.step_info(measured, intrinsic, extrinsic, env_steps)
-        if base_info is not None:
-            info["base_info"] = base_info
+    @property
+    def last_base_info(self) -> dict[str, Any]:
+        """The base env's info of the most recent env step (env-side only)."""
+        info: dict[str, Any] = self._decision.last_base_info
         return info
+
+
+with_settings_signature(ACNOMDPWrapper.__init__, "env")

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
-import gymnasium as gym
-
-from acnomdp_envs.actions import MacroActionCodec
-from acnomdp_envs.wrappers.base import ACNOMDPWrapper
+from acnomdp_envs.decision import macro_step
+from acnomdp_envs.wrappers.base import ACNOMDPWrapper, StepResult
 
 
 class MacroWrapper(ACNOMDPWrapper):
@@ -40,60 +39,13 @@ class MacroWrapper(ACNOMDPWrapper):
 
     interface = "macro"
 
-    def __init__(self, env: gym.Env[Any, Any], cost: float, **kwargs: Any) -> None:
-        super().__init__(env, cost, **kwargs)
-        self._codec = MacroActionCodec(
-            env.action_space, self.config.action_encoding, self.config.max_repeat
-        )
-        self.action_space = self._codec.space
-
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def _compile_step(self) -> Callable[[Any], StepResult]:
         """Apply the control k times; observe only the state after the last one."""
-        control, k = self._codec.decode(action)
-        if self._needs_reset:
-            self._check_can_step()
-        acc = self._accountant
-        env_step, blind_step, pay, limit = (
-            self.env.step,
+        return macro_step(
+            self._decision,
+            self,
+            self._env_step,
             self._blind_step,
-            acc.pay,
-            self._time_limit,
+            self._observe_now,
+            self._cache_frames,
         )
-        step_rewards: list[float] = []
-        intrinsic = extrinsic = 0.0
-        terminated = truncated = False
-        obs: Any = None
-        base_info: dict[str, Any] = {}
-        sticky = self._sticky
-        applied = control
-        for i in range(k):
-            last = i == k - 1
-            if sticky:  # every env step of the macro step draws
-                applied = self._sticky_control(control)
-            # Steps 1..k-1 are never observed: skip their screen where the base allows it.
-            obs, reward, terminated, truncated, base_info = (env_step if last else blind_step)(
-                applied
-            )
-            if limit and acc.env_steps + 1 >= limit:
-                truncated = True
-            done = bool(terminated or truncated)
-            if done and not last and self._observe_now is not None:
-                obs = self._observe_now()  # the episode ended early: its end is measured
-            paid, step_intrinsic, step_extrinsic = pay(float(reward), done or last, done, applied)
-            step_rewards.append(paid)
-            intrinsic += step_intrinsic
-            extrinsic += step_extrinsic
-            if done:
-                break
-        acc.end_decision(len(step_rewards))
-        self.last_base_info = base_info
-        self._steps_since_measurement = 0
-        out = self._formatter.fresh(obs)
-        self._on_measured()
-        terminated, truncated = bool(terminated), bool(truncated)
-        if terminated or truncated:
-            self._finish(terminated, truncated)
-        info = self._info(True, intrinsic, extrinsic, len(step_rewards), base_info)
-        info["step_rewards"] = tuple(step_rewards)
-        info["repeat"] = k
-        return out, sum(step_rewards), terminated, truncated, info

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
-import gymnasium as gym
-
-from acnomdp_envs.actions import MeasureActionCodec
-from acnomdp_envs.wrappers.base import ACNOMDPWrapper
+from acnomdp_envs.decision import measure_step
+from acnomdp_envs.wrappers.base import ACNOMDPWrapper, StepResult
 
 
 class MeasureWrapper(ACNOMDPWrapper):
@@ -42,63 +41,8 @@ class MeasureWrapper(ACNOMDPWrapper):
 
     interface = "measure"
 
-    def __init__(self, env: gym.Env[Any, Any], cost: float, **kwargs: Any) -> None:
-        super().__init__(env, cost, **kwargs)
-        self._codec = MeasureActionCodec(env.action_space, self.config.action_encoding)
-        self.action_space = self._codec.space
-        # Bound methods looked up once: the step below is every agent's hot path.
-        self._decode = self._codec.decode
-        self._pay = self._accountant.pay
-        self._fresh = self._formatter.fresh
-        self._stale = self._formatter.stale
-
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def _compile_step(self) -> Callable[[Any], StepResult]:
         """Apply the control; observe the next state only if the action measures."""
-        # The hot path of every measure-interface agent: kept flat on purpose (no
-        # helper calls beyond the codec, the base env, the accountant and the
-        # formatter); ACNOMDPWrapper._info documents the info it builds.
-        control, measure = self._decode(action)
-        if self._needs_reset:
-            self._check_can_step()
-        acc = self._accountant
-        if self._sticky:
-            control = self._sticky_control(control)
-        step = self._env_step if measure else self._blind_step  # no screen fetch if unseen
-        obs, reward, terminated, truncated, base_info = step(control)
-        if self._time_limit and acc.env_steps + 1 >= self._time_limit:
-            truncated = True
-        paid, intrinsic, extrinsic = self._pay(
-            float(reward), measure, terminated or truncated, control
+        return measure_step(
+            self._decision, self, self._env_step, self._blind_step, self._cache_frames
         )
-        self.last_base_info = base_info
-        if measure:
-            self._steps_since_measurement = 0
-            out = self._fresh(obs)
-            if self._cache_frames:
-                self._on_measured()
-            info = {
-                "measured": True,
-                "reward_intrinsic": intrinsic,
-                "reward_extrinsic": extrinsic,
-                "env_steps": 1,
-                "episode_measurements": acc.measurements,
-                "episode_decisions": acc.env_steps,
-                "episode_env_steps": acc.env_steps,
-                "base_info": base_info,
-            }
-        else:
-            self._steps_since_measurement += 1
-            out = self._stale(self._steps_since_measurement)
-            info = {
-                "measured": False,
-                "reward_intrinsic": intrinsic,
-                "reward_extrinsic": extrinsic,
-                "env_steps": 1,
-                "episode_measurements": acc.measurements,
-                "episode_decisions": acc.env_steps,
-                "episode_env_steps": acc.env_steps,
-            }
-        if terminated or truncated:
-            self._finish(bool(terminated), bool(truncated))
-            return out, paid, bool(terminated), bool(truncated), info
-        return out, paid, False, False, info
