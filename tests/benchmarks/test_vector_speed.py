@@ -26,11 +26,21 @@ from benchmarks.timing import Run, median_ratio, report, single_loop
 ROUNDS = 7
 
 
-def _vector_loop(envs: Any, actions: list[Any], env_steps: Callable[[Any], int]) -> Run:
-    """Step a vector env through ``actions`` (autoreset inside); returns env steps."""
+def _vector_loop(
+    envs: Any, actions: list[Any], env_steps: Callable[[Any], int], steady: bool = False
+) -> Run:
+    """Step a vector env through ``actions`` (autoreset inside); returns env steps.
+
+    ``steady``: reset (seeded) once, here, not at the start of every run; each run steps
+    on from where the last stopped. A seeded reset of 8 ALE games takes 400-480 ms (an
+    unseeded one ~16 ms) and would weigh on both sides of the ratio alike.
+    """
+    if steady:
+        envs.reset(seed=0)
 
     def run() -> int:
-        envs.reset(seed=0)
+        if not steady:
+            envs.reset(seed=0)
         step = envs.step
         total = 0
         for a in actions:
@@ -109,9 +119,9 @@ def test_pong_single_measure_vs_raw(benchmark: Any) -> None:
     """ACNOMDP-Pong-v0 (measure, random measure bits) over raw ALE/Pong-v5."""
     _register_ale()
     rng = np.random.default_rng(0)
-    raw = single_loop(gym.make("ALE/Pong-v5"), rng.integers(0, 6, PONG_STEPS).tolist())
+    raw = single_loop(gym.make("ALE/Pong-v5"), rng.integers(0, 6, PONG_STEPS).tolist(), steady=True)
     env = gym.make("ACNOMDP-Pong-v0")
-    wrapped = single_loop(env, rng.integers(0, 12, PONG_STEPS).tolist())
+    wrapped = single_loop(env, rng.integers(0, 12, PONG_STEPS).tolist(), steady=True)
     result = median_ratio(raw, wrapped)
     report(benchmark, "Pong single env (measure)", result, 0.97)
     benchmark.pedantic(wrapped, rounds=1, iterations=1)
@@ -122,10 +132,11 @@ def test_pong_single_macro_k3_vs_raw(benchmark: Any) -> None:
     """ACNOMDP-Pong-v0 macro, k = 3 always: env steps/s over raw ALE/Pong-v5 steps/s."""
     _register_ale()
     rng = np.random.default_rng(0)
-    raw = single_loop(gym.make("ALE/Pong-v5"), rng.integers(0, 6, PONG_STEPS).tolist())
+    raw = single_loop(gym.make("ALE/Pong-v5"), rng.integers(0, 6, PONG_STEPS).tolist(), steady=True)
     env = gym.make("ACNOMDP-Pong-v0", interface="macro")
     controls = rng.integers(0, 6, PONG_STEPS // 3)
-    wrapped = single_loop(env, (controls + 6 * 2).tolist())  # a = control + n * (k - 1)
+    # a = control + n * (k - 1)
+    wrapped = single_loop(env, (controls + 6 * 2).tolist(), steady=True)
     result = median_ratio(raw, wrapped)
     report(benchmark, "Pong single env (macro, k=3)", result, 1.0)
     benchmark.pedantic(wrapped, rounds=1, iterations=1)
@@ -154,10 +165,16 @@ def test_atari_vector_vs_raw_atari_vector_env(benchmark: Any) -> None:
     envs = gym.make_vec("ACNOMDP-Pong-v0", num_envs=ATARI_ENVS)
     rng = np.random.default_rng(0)
     raw = _vector_loop(
-        raw_env, list(rng.integers(0, 6, (ATARI_STEPS, ATARI_ENVS))), lambda info: ATARI_ENVS
+        raw_env,
+        list(rng.integers(0, 6, (ATARI_STEPS, ATARI_ENVS))),
+        lambda info: ATARI_ENVS,
+        steady=True,
     )
     wrapped = _vector_loop(
-        envs, list(rng.integers(0, 12, (ATARI_STEPS, ATARI_ENVS))), lambda info: ATARI_ENVS
+        envs,
+        list(rng.integers(0, 12, (ATARI_STEPS, ATARI_ENVS))),
+        lambda info: ATARI_ENVS,
+        steady=True,
     )
     result = median_ratio(raw, wrapped, rounds=ATARI_ROUNDS)
     report(benchmark, "Atari vector 8 envs (measure)", result, 0.90)
@@ -174,8 +191,9 @@ def test_unmeasured_steps_cost_no_more_than_measured_ones(benchmark: Any, env_id
     envs = gym.make_vec(env_id, num_envs=n)
     controls = np.random.default_rng(0).integers(0, 2, (steps, n))
     half = int(envs.single_action_space.n) // 2  # type: ignore[attr-defined]
-    unmeasured = _vector_loop(envs, list(controls), lambda info: n)
-    measured = _vector_loop(envs, list(controls + half), lambda info: n)
+    steady = "Pong" in env_id  # see _vector_loop
+    unmeasured = _vector_loop(envs, list(controls), lambda info: n, steady=steady)
+    measured = _vector_loop(envs, list(controls + half), lambda info: n, steady=steady)
     result = median_ratio(measured, unmeasured, rounds=ATARI_ROUNDS)
     benchmark.extra_info.update(result)
     print(
@@ -184,9 +202,9 @@ def test_unmeasured_steps_cost_no_more_than_measured_ones(benchmark: Any, env_id
         f"best-of {result['best_of_ratio']:.3f}"
     )
     benchmark.pedantic(unmeasured, rounds=1, iterations=1)
-    # Never dearer: the copies saved are small next to a step, so compare the least
-    # disturbed rounds (tests/test_vector.py checks that nothing is copied at all).
-    assert result["best_of_ratio"] >= 0.97
+    # Never dearer (tests/test_vector.py checks that nothing is copied at all): the
+    # median of the interleaved rounds' ratios is the stable figure, not the best-of.
+    assert result["ratio"] >= 0.97
 
 
 @pytest.mark.parametrize("interface", ["measure", "macro"])

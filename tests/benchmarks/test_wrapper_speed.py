@@ -19,12 +19,14 @@ import pytest
 import acnomdp_envs  # noqa: F401
 from benchmarks.timing import median_ratio, single_loop
 
-ROUNDS = 7
-STEPS = 50_000
+# Short rounds, many of them, interleaved: other users' load comes in bursts, and a
+# burst then spoils one pair of short rounds instead of pulling a long one.
+ROUNDS = 31
+STEPS = 5_000
 
 
 @pytest.mark.parametrize(
-    ("interface", "target"), [("measure", 0.85), ("macro", 0.85)], ids=["measure", "macro"]
+    ("interface", "target"), [("measure", 0.90), ("macro", 0.85)], ids=["measure", "macro"]
 )
 def test_cartpole_wrapped_vs_raw(benchmark: Any, interface: str, target: float) -> None:
     """ACNOMDP-CartPole-v0 env steps/s over raw CartPole-v1 (gym.make, pre-drawn actions)."""
@@ -39,7 +41,8 @@ def test_cartpole_wrapped_vs_raw(benchmark: Any, interface: str, target: float) 
     benchmark.pedantic(wrapped, rounds=3, iterations=1)
     print(
         f"\nCartPole {interface}: raw {result['raw_steps_per_s']:,.0f} steps/s, wrapped "
-        f"{result['wrapped_steps_per_s']:,.0f} env steps/s, ratio {result['ratio']:.3f}"
+        f"{result['wrapped_steps_per_s']:,.0f} env steps/s, ratio {result['ratio']:.3f} "
+        f"[{result['ratio_min']:.3f}, {result['ratio_max']:.3f}] over {ROUNDS} rounds"
         f" (target >= {target})"
     )
     assert result["ratio"] > 0

@@ -12,11 +12,21 @@ import gymnasium as gym
 Run = Callable[[], int]
 
 
-def single_loop(env: gym.Env[Any, Any], actions: list[Any]) -> Run:
-    """A closure stepping ``env`` through ``actions``; returns the env steps taken."""
+def single_loop(env: gym.Env[Any, Any], actions: list[Any], steady: bool = False) -> Run:
+    """A closure stepping ``env`` through ``actions``; returns the env steps taken.
+
+    By default every run starts with ``reset(seed=0)``. With ``steady`` the seeded reset
+    happens once, here, and each run steps on from where the last one stopped (the
+    episodes' own resets are unseeded): the steady state, for envs whose seeded reset
+    is dear (ALE reloads the game, tens to hundreds of ms) and would pull both sides of
+    a ratio toward the same time.
+    """
+    if steady:
+        env.reset(seed=0)
 
     def run() -> int:
-        env.reset(seed=0)
+        if not steady:
+            env.reset(seed=0)
         step, reset = env.step, env.reset
         total = 0
         for a in actions:
