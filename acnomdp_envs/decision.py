@@ -289,7 +289,9 @@ _MEASURE_STEP = """\
 {decode}
 applied = sticky_control(control, sticky_p)  # [sticky]
 applied = control  # [not sticky]
-obs, reward, terminated, truncated, base_info = (env_step if measured else blind_step)(applied)
+stepper = env_step if measured else blind_step  # [blind] no screen fetch if unseen
+stepper = env_step  # [not blind]
+obs, reward, terminated, truncated, base_info = stepper(applied)
 if acc.env_steps + 1 >= limit:  # [limit]
     truncated = True  # [limit]
 done = terminated or truncated
@@ -298,7 +300,7 @@ r = float(reward)
 n = acc.env_steps
 if measured:
     decision.steps_since = 0  # [since]
-    out = fresh(obs)
+{fresh}
     owner._on_measured()  # [frames]
     info = measured_template.copy()
     info["reward_intrinsic"] = intrinsic
@@ -310,7 +312,7 @@ if measured:
 else:
     decision.steps_since = since = decision.steps_since + 1  # [since]
     since = 0  # [not since]
-    out = stale(since)
+{stale}
     info = unmeasured_template.copy()
     info["reward_intrinsic"] = intrinsic
     info["reward_extrinsic"] = extrinsic
@@ -329,16 +331,19 @@ step_rewards = []
 total_intrinsic = total_extrinsic = 0.0
 terminated = truncated = False
 applied = control
+final = k - 1
 for i in range(k):
-    last = i == k - 1
+    last = i == final
     applied = sticky_control(control, sticky_p)  # [sticky] every env step draws
     # Steps 1..k-1 are never observed: skip their screen where the base allows it.
-    obs, reward, terminated, truncated, base_info = (env_step if last else blind_step)(applied)
+    stepper = env_step if last else blind_step  # [blind]
+    stepper = env_step  # [not blind]
+    obs, reward, terminated, truncated, base_info = stepper(applied)
     if acc.env_steps + 1 >= limit:  # [limit]
         truncated = True  # [limit]
     done = bool(terminated or truncated)
-    if done and not last and observe_now is not None:
-        obs = observe_now()  # the episode ended early: its end is measured
+    if done and not last:  # [observe]
+        obs = observe_now()  # [observe] the episode ended early: its end is measured
     # The k-th state, or the episode's last, is measured (Decision.measures).
     measured = done or last
     r = float(reward)
@@ -348,10 +353,10 @@ for i in range(k):
     if done:
         break
 taken = len(step_rewards)
-acc.end_decision(taken)
+acc.decision_env_steps.append(taken)  # RewardAccountant.end_decision, inlined
 decision.last_base_info = base_info
-decision.steps_since = 0
-out = fresh(obs)
+decision.steps_since = 0  # [since]
+{fresh0}
 owner._on_measured()  # [frames]
 terminated, truncated = bool(terminated), bool(truncated)
 if terminated or truncated:
@@ -361,7 +366,7 @@ info["reward_intrinsic"] = total_intrinsic
 info["reward_extrinsic"] = total_extrinsic
 info["env_steps"] = taken
 info["episode_measurements"] = acc.measurements
-info["episode_decisions"] = acc.decisions
+info["episode_decisions"] = len(acc.decision_env_steps)
 info["episode_env_steps"] = acc.env_steps
 info["base_info"] = base_info
 info["step_rewards"] = tuple(step_rewards)
@@ -399,24 +404,41 @@ def _specialise(template: str, features: dict[str, bool]) -> str:
     return "".join(lines)
 
 
+def _indented(source: str, indent: str) -> str:
+    return "".join(indent + line + "\n" for line in source.splitlines())
+
+
 def _compile_step(
     template: str, decision: Decision, owner: Any, indent: str, **namespace: Any
 ) -> Callable[[Any], tuple[Any, float, bool, bool, dict[str, Any]]]:
     cfg = decision.config
     table = _decode_table(decision.codec)
-    pay = "".join(indent + line + "\n" for line in PAY_SOURCE.splitlines())
+    pay = _indented(PAY_SOURCE, indent)
+    inline = decision.fmt.inline_kernels(stale_needed=not decision.macro)
+    fmt_names: dict[str, Any] = {}
+    if inline is None:
+        fresh_src, stale_src = "out = fresh(obs)\n", "out = stale(since)\n"
+    else:
+        fresh_src, stale_src, fmt_names = inline
     features = {
         "sticky": cfg.sticky_actions > 0,
         "limit": bool(cfg.time_limit),
         "frames": bool(namespace.pop("cache_frames")),
         "since": decision.fmt.obs_mode == "dict",
+        "blind": namespace["blind_step"] is not namespace["env_step"],
+        "observe": namespace.get("observe_now") is not None,
     }
+    source = _specialise(template, features).format(
+        pay=pay,
+        decode=_DECODE.format(second="k" if decision.macro else "measured"),
+        fresh=_indented(fresh_src, "    "),
+        stale=_indented(stale_src, "    "),
+        fresh0=fresh_src,
+    )
     return compile_function(
         "step",
         "action",
-        _specialise(template, features).format(
-            pay=pay, decode=_DECODE.format(second="k" if decision.macro else "measured")
-        ),
+        source,
         {
             "__name__": __name__,
             # A weak reference: the wrapper holds this function, which must not hold it
@@ -437,6 +459,7 @@ def _compile_step(
             if not decision.macro
             else MEASURED_TEMPLATE,
             "unmeasured_template": {**UNMEASURED_TEMPLATE, ENV_STEPS: 1},
+            **fmt_names,
             **namespace,
         },
         doc="One decision of the AC-NOMDP (compiled by acnomdp_envs.decision).",

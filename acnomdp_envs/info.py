@@ -19,11 +19,22 @@ key                        value
 =========================  ================================================================
 
 A reset has only :data:`RESET_KEYS`. Nothing of the ground truth is in an info.
+
+**``step_rewards`` in a vector env** has two layouts, both Gymnasium's own: the batched
+implementation (``gym.make_vec``'s default for CartPole and the ALE games) gives a float
+array of shape ``(num_envs, max_repeat)``, row ``i`` zero-padded after sub-env ``i``'s
+``env_steps[i]`` entries; ``vectorization_mode="sync"``/``"async"`` stack the single
+envs' tuples into an object array of shape ``(num_envs,)``. :func:`step_rewards_matrix`
+reads either as the padded float array (``tests/test_info_layouts.py`` checks both
+modes give the same one).
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+import numpy as np
+import numpy.typing as npt
 
 MEASURED = "measured"
 REWARD_INTRINSIC = "reward_intrinsic"
@@ -94,3 +105,25 @@ def decision_info(
     info[EPISODE_DECISIONS] = decisions
     info[EPISODE_ENV_STEPS] = episode_env_steps
     return info
+
+
+def step_rewards_matrix(info: dict[str, Any], max_repeat: int) -> npt.NDArray[np.float64]:
+    """A vector macro info's ``step_rewards`` as a ``(num_envs, max_repeat)`` float array.
+
+    Accepts both layouts (the batched implementation's padded array, the sync/async
+    modes' object array of tuples); rows are zero-padded after each sub-env's steps.
+
+    Example:
+        >>> rows = np.empty(2, dtype=object)
+        >>> rows[:] = [(1.1, 1.0), (1.0,)]
+        >>> step_rewards_matrix({"step_rewards": rows}, 3).tolist()
+        [[1.1, 1.0, 0.0], [1.0, 0.0, 0.0]]
+    """
+    rewards = np.asarray(info[STEP_REWARDS])
+    if rewards.dtype != object:
+        return rewards.astype(np.float64).reshape(len(rewards), max_repeat)
+    out = np.zeros((len(rewards), max_repeat))
+    for i, row in enumerate(rewards):
+        if row is not None and row is not False and len(row):
+            out[i, : len(row)] = row
+    return out

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from acnomdp_envs.codegen import compile_function
 from acnomdp_envs.config import ObsMode, StaleFill
 
 #: Largest value of the ``steps_since_measurement`` entry of the dict observation.
@@ -106,6 +107,28 @@ def noisy_fill(last: np.ndarray, noise: np.ndarray, space: spaces.Box) -> np.nda
     return result
 
 
+#: A fresh flagged observation: the measurement into the buffer (whose flag is on), and
+#: a copy of the buffer out. In: ``obs``, ``fmt_buf``, ``fmt_base`` (its base part).
+FRESH_FLAGGED = """\
+fmt_base[...] = obs
+out = fmt_buf.copy()
+"""
+#: A stale flagged observation with the ``"last"`` fill: the buffer's copy, flag off.
+#: In: ``fmt_buf``, ``fmt_flag`` (the flag's index).
+STALE_FLAGGED_LAST = """\
+out = fmt_buf.copy()
+out[fmt_flag] = 0
+"""
+
+
+#: A fresh plain observation for a caller that never asks for a stale one: the copy
+#: :meth:`ObservationFormatter.fresh` returns, without the private copy it keeps for the
+#: stale fills. In: ``obs``, ``fmt_array`` (``np.array``), ``fmt_ndarray``, ``fmt_fresh``.
+FRESH_UNRECORDED = """\
+out = fmt_array(obs, copy=True) if type(obs) is fmt_ndarray else fmt_fresh(obs)
+"""
+
+
 class ObservationFormatter:
     """Builds the agent's observation from fresh measurements and stale fills.
 
@@ -194,9 +217,13 @@ class ObservationFormatter:
             self._sampler.seed(int(rng.integers(2**63 - 1)))
 
     # ------------------------------------------------------------- measured
-    def _fresh_flagged(self, obs: Any) -> np.ndarray:
-        self._buf_base[...] = obs
-        return self._buf.copy()
+    _fresh_flagged = compile_function(
+        "_fresh_flagged",
+        "self, obs",
+        f"fmt_buf, fmt_base = self._buf, self._buf_base\n{FRESH_FLAGGED}return out\n",
+        {"__name__": __name__},
+        qualname="ObservationFormatter._fresh_flagged",
+    )
 
     def _fresh_plain(self, obs: Any) -> Any:
         self._last = np.array(obs, copy=True) if isinstance(obs, np.ndarray) else obs
@@ -230,10 +257,35 @@ class ObservationFormatter:
 
     # ``stale(steps_since_measurement)`` is bound in ``__init__`` to one of these:
     # the observation of an unmeasured step, which reveals nothing about the state.
-    def _stale_flagged_last(self, steps_since_measurement: int) -> np.ndarray:
-        out = self._buf.copy()
-        out[self._flag_index] = 0
-        return out
+    _stale_flagged_last = compile_function(
+        "_stale_flagged_last",
+        "self, steps_since_measurement",
+        f"fmt_buf, fmt_flag = self._buf, self._flag_index\n{STALE_FLAGGED_LAST}return out\n",
+        {"__name__": __name__},
+        qualname="ObservationFormatter._stale_flagged_last",
+    )
+
+    def inline_kernels(self, stale_needed: bool = True) -> tuple[str, str, dict[str, Any]] | None:
+        """``(fresh, stale, names)`` for a hot path to inline, where the mode has them.
+
+        * The flagged array with the ``"last"`` fill (the measure interface's default):
+          :data:`FRESH_FLAGGED` and :data:`STALE_FLAGGED_LAST`, which the formatter's own
+          ``fresh`` and ``stale`` are compiled from.
+        * The plain array, for a caller that never asks for a stale observation
+          (``stale_needed=False``: the single macro wrapper, every decision measured):
+          :data:`FRESH_UNRECORDED`, the copy ``fresh`` returns without keeping the
+          private copy a stale fill would need.
+
+        ``names`` are the names the statements use. ``None`` for every other mode (call
+        ``fresh`` and ``stale``).
+        """
+        if self.obs_flag and self.stale_fill == "last":
+            names = {"fmt_buf": self._buf, "fmt_base": self._buf_base, "fmt_flag": self._flag_index}
+            return FRESH_FLAGGED, STALE_FLAGGED_LAST, names
+        if not stale_needed and not self.obs_flag and self.obs_mode == "array":
+            names = {"fmt_array": np.array, "fmt_ndarray": np.ndarray, "fmt_fresh": self.fresh}
+            return FRESH_UNRECORDED, "", names
+        return None
 
     def _stale_flagged(self, steps_since_measurement: int) -> np.ndarray:
         out = np.empty_like(self._buf)

@@ -24,6 +24,11 @@ step. The macro interface, and a ``time_limit`` of the layer's own, therefore ne
 :class:`~acnomdp_envs.vector.PausableVectorEnv` base (this package's batched CartPole and
 Atari envs); over a plain vector env use ``vectorization_mode="sync"``.
 
+**``step_rewards``** (macro) is a float array ``(num_envs, max_repeat)``, row ``i``
+zero-padded after its ``env_steps[i]`` entries; ``vectorization_mode="sync"`` gives an
+object array of tuples instead (Gymnasium's stacking of the single envs' infos), and
+:func:`acnomdp_envs.info.step_rewards_matrix` reads both as the padded array.
+
 **Unmeasured sub-envs copy nothing**: only measured rows are fetched from the base
 (``observe``) or copied from its observation batch.
 """
