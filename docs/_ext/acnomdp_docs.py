@@ -343,7 +343,9 @@ def tracks_page() -> str:
 
 
 #: The top-level pages the root toctree names; any other ``docs/*.md`` is a note.
-MAIN_PAGES = frozenset({"index", "getting-started", "semantics", "pitfalls", "citing"})
+MAIN_PAGES = frozenset(
+    {"index", "getting-started", "semantics", "pitfalls", "ARCHITECTURE", "citing"}
+)
 
 
 def notes_page(found_docs: set[str]) -> str:
