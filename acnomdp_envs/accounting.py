@@ -31,7 +31,8 @@ from acnomdp_envs.info import decision_info
 #: One env step of the payment table above, as statements: the only implementation of
 #: the table. :meth:`RewardAccountant.pay` is compiled from it and the single-env hot
 #: paths (:mod:`acnomdp_envs.decision`) inline it. In: ``acc`` (the accountant), ``r``
-#: (the float reward), ``measured``, ``done``, ``applied`` (the control); out:
+#: (the float reward), ``measured``, ``done``, ``applied`` (the control), and the
+#: accountant's constants ``measured_intrinsic``, ``unmeasured_intrinsic``, ``mode``; out:
 #: ``paid``, ``intrinsic``, ``extrinsic`` and the accountant's updated counts and log.
 #: The reward mode is an int
 #: (0 withhold, 1 defer, 2 reveal): an int compare is the cheapest branch.
@@ -40,21 +41,21 @@ acc.env_steps += 1
 acc.extrinsic_return += r
 if measured:
     acc.measurements += 1
-    intrinsic = acc._measured_intrinsic
+    intrinsic = measured_intrinsic
     if acc.deferred:
         extrinsic = r + acc.deferred
         acc.deferred = 0.0
     else:
         extrinsic = r
 else:
-    intrinsic = acc._unmeasured_intrinsic
+    intrinsic = unmeasured_intrinsic
     if done:
         extrinsic = r + acc.deferred
         acc.deferred = 0.0
-    elif acc._mode == 0:
+    elif mode == 0:
         extrinsic = 0.0
         acc.withheld += r
-    elif acc._mode == 1:
+    elif mode == 1:
         extrinsic = 0.0
         acc.deferred += r
     else:
@@ -174,22 +175,22 @@ class RewardAccountant:
     """
 
     __slots__ = (
-        "_measured_intrinsic",
-        "_mode",
-        "_unmeasured_intrinsic",
         "cost",
         "cost_model",
         "decision_env_steps",
         "deferred",
         "env_steps",
         "extrinsic_return",
+        "measured_intrinsic",
         "measurements",
+        "mode",
         "one_step",
         "reward_mode",
         "step_log",
         "sticky_repeats",
         "terminated",
         "truncated",
+        "unmeasured_intrinsic",
         "withheld",
     )
 
@@ -207,10 +208,13 @@ class RewardAccountant:
         self.reward_mode = reward_mode
         self.one_step = one_step
         bonus = cost_model == "bonus"
-        self._unmeasured_intrinsic = self.cost if bonus else 0.0
-        self._measured_intrinsic = 0.0 if bonus else -self.cost
+        #: The intrinsic reward of an unmeasured and of a measured step (the table's
+        #: constants: ``c`` and 0 for bonus, 0 and ``-c`` for penalty).
+        self.unmeasured_intrinsic = self.cost if bonus else 0.0
+        self.measured_intrinsic = 0.0 if bonus else -self.cost
         # 0 withhold, 1 defer, 2 reveal: an int compare is the cheapest branch.
-        self._mode = REWARD_MODES.index(reward_mode)
+        #: The reward mode as :data:`PAY_SOURCE` branches on it.
+        self.mode = REWARD_MODES.index(reward_mode)
         self.reset()
 
     def reset(self) -> None:
@@ -265,7 +269,10 @@ class RewardAccountant:
     pay = compile_function(
         "pay",
         "self, r_ext: float, measured: bool, done: bool, control: Any = None",
-        f"acc, r, applied = self, r_ext, control\n{PAY_SOURCE}return paid, intrinsic, extrinsic\n",
+        "acc, r, applied, mode = self, r_ext, control, self.mode\n"
+        "measured_intrinsic = acc.measured_intrinsic\n"
+        "unmeasured_intrinsic = acc.unmeasured_intrinsic\n"
+        f"{PAY_SOURCE}return paid, intrinsic, extrinsic\n",
         {"__name__": __name__, "Any": Any},
         doc=_PAY_DOC,
         qualname="RewardAccountant.pay",

@@ -35,6 +35,7 @@ from acnomdp_envs.info import (
     ENV_STEPS,
     MEASURED_TEMPLATE,
     REPEAT,
+    REWARD_INTRINSIC,
     STEP_REWARDS,
     UNMEASURED_TEMPLATE,
     reset_info,
@@ -285,15 +286,20 @@ else:
 if decision.needs_reset:
     raise reset_needed()"""
 
+# One env step: blind where the state will not be observed (an unmeasured step, steps
+# 1..k-1 of a macro step: no screen fetch), then the wrapper's own time limit.
+_ENV_STEP = """\
+stepper = env_step if {observed} else blind_step  # [blind]
+stepper = env_step  # [not blind]
+obs, reward, terminated, truncated, base_info = stepper(applied)
+if acc.env_steps + 1 >= limit:  # [limit]
+    truncated = True  # [limit]"""
+
 _MEASURE_STEP = """\
 {decode}
 applied = sticky_control(control, sticky_p)  # [sticky]
 applied = control  # [not sticky]
-stepper = env_step if measured else blind_step  # [blind] no screen fetch if unseen
-stepper = env_step  # [not blind]
-obs, reward, terminated, truncated, base_info = stepper(applied)
-if acc.env_steps + 1 >= limit:  # [limit]
-    truncated = True  # [limit]
+{env_step}
 done = terminated or truncated
 r = float(reward)
 {pay}decision.last_base_info = base_info
@@ -302,23 +308,17 @@ if measured:
     decision.steps_since = 0  # [since]
 {fresh}
     owner._on_measured()  # [frames]
-    info = measured_template.copy()
-    info["reward_intrinsic"] = intrinsic
-    info["reward_extrinsic"] = extrinsic
-    info["episode_measurements"] = acc.measurements
-    info["episode_decisions"] = n
-    info["episode_env_steps"] = n
+    info = measured_template.copy()  # base_info last, as in every measured info
     info["base_info"] = base_info
 else:
     decision.steps_since = since = decision.steps_since + 1  # [since]
     since = 0  # [not since]
 {stale}
     info = unmeasured_template.copy()
-    info["reward_intrinsic"] = intrinsic
-    info["reward_extrinsic"] = extrinsic
-    info["episode_measurements"] = acc.measurements
-    info["episode_decisions"] = n
-    info["episode_env_steps"] = n
+info["reward_extrinsic"] = extrinsic
+info["episode_measurements"] = acc.measurements
+info["episode_decisions"] = n
+info["episode_env_steps"] = n
 if done:
     decision.finish(bool(terminated), bool(truncated))
     return out, paid, bool(terminated), bool(truncated), info
@@ -336,11 +336,7 @@ for i in range(k):
     last = i == final
     applied = sticky_control(control, sticky_p)  # [sticky] every env step draws
     # Steps 1..k-1 are never observed: skip their screen where the base allows it.
-    stepper = env_step if last else blind_step  # [blind]
-    stepper = env_step  # [not blind]
-    obs, reward, terminated, truncated, base_info = stepper(applied)
-    if acc.env_steps + 1 >= limit:  # [limit]
-        truncated = True  # [limit]
+{env_step}
     done = bool(terminated or truncated)
     if done and not last:  # [observe]
         obs = observe_now()  # [observe] the episode ended early: its end is measured
@@ -431,6 +427,12 @@ def _compile_step(
     source = _specialise(template, features).format(
         pay=pay,
         decode=_DECODE.format(second="k" if decision.macro else "measured"),
+        env_step=_indented(
+            _specialise(
+                _ENV_STEP.format(observed="last" if decision.macro else "measured"), features
+            ),
+            indent,
+        ),
         fresh=_indented(fresh_src, "    "),
         stale=_indented(stale_src, "    "),
         fresh0=fresh_src,
@@ -455,10 +457,24 @@ def _compile_step(
             "limit": cfg.time_limit or 0,
             "fresh": decision.fmt.fresh,
             "stale": decision.fmt.stale,
-            "measured_template": {**MEASURED_TEMPLATE, ENV_STEPS: 1}
-            if not decision.macro
-            else MEASURED_TEMPLATE,
-            "unmeasured_template": {**UNMEASURED_TEMPLATE, ENV_STEPS: 1},
+            # The payment table's constants (PAY_SOURCE's free names).
+            "measured_intrinsic": decision.acc.measured_intrinsic,
+            "unmeasured_intrinsic": decision.acc.unmeasured_intrinsic,
+            "mode": decision.acc.mode,
+            # A measure decision's info: one env step, the intrinsic reward a constant.
+            "measured_template": MEASURED_TEMPLATE
+            if decision.macro
+            else {
+                **MEASURED_TEMPLATE,
+                ENV_STEPS: 1,
+                REWARD_INTRINSIC: decision.acc.measured_intrinsic,
+                BASE_INFO: None,
+            },
+            "unmeasured_template": {
+                **UNMEASURED_TEMPLATE,
+                ENV_STEPS: 1,
+                REWARD_INTRINSIC: decision.acc.unmeasured_intrinsic,
+            },
             **fmt_names,
             **namespace,
         },

@@ -84,8 +84,9 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         raise NotImplementedError
 
     def step(self, action: Any) -> StepResult:
-        """One decision (replaced at construction by its compiled, flat form)."""
-        return self._compile_step()(action)
+        """One decision (the instance's ``step`` is its compiled, flat form)."""
+        step: Callable[[Any], StepResult] = self.__dict__["step"]
+        return step(action)
 
     @property
     def _blind_step(self) -> Callable[[Any], Any]:
