@@ -380,7 +380,7 @@ rewards_st = st.one_of(st.integers(-3, 3).map(float), st.floats(-5, 5, allow_nan
 @pytest.mark.parametrize(
     ("cost_model", "reward_mode"), list(itertools.product(COST_MODELS, REWARD_MODES))
 )
-@pytest.mark.parametrize("one_step", [True, False], ids=["pay", "pay_active"])
+@pytest.mark.parametrize("one_step", [True, False], ids=["pay", "pay_with_active_mask"])
 @FAST
 @given(data=st.data())
 def test_batch_accountant_equals_reward_accountant(
@@ -412,7 +412,7 @@ def test_batch_accountant_equals_reward_accountant(
             active = np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n)))
             measured &= active
             done &= active
-            paid, intrinsic, extrinsic = batch.pay_active(r.copy(), measured, done, active)
+            paid, intrinsic, extrinsic = batch.pay(r.copy(), measured, done, active=active)
         for i in range(n):
             if active[i]:
                 assert (paid[i], intrinsic[i], extrinsic[i]) == cores[i].pay(

@@ -161,17 +161,6 @@ class BatchAccountant:
         self._log_control.append(control)
         return intrinsic + extrinsic, intrinsic, extrinsic
 
-    def pay_active(
-        self,
-        r: FloatArray,
-        measured: BoolArray,
-        done: BoolArray,
-        active: BoolArray,
-        control: npt.NDArray[Any] | None = None,
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """:meth:`pay` with an ``active`` mask (kept for callers of the earlier name)."""
-        return self.pay(r, measured, done, control, active)
-
     def end_decisions(self, taken: IntArray, deciding: BoolArray) -> None:
         """Record one macro decision (after its steps were paid): ``taken[i]`` env steps."""
         self.decisions += deciding
