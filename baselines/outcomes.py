@@ -8,8 +8,10 @@ and the leaderboard count success the same way:
 * LunarLander: ``landed`` (terminated on the +100 landing reward; a crash ends on -100);
 * CartPole: ``survive_time_limit``; Acrobot: ``reach_goal``; Pong: ``positive_return``.
 
-The rules themselves are the harness's :func:`leaderboard.tracks.is_success`, and this
-module is the one place in the baselines that reads them: :func:`success_rule` builds
+The rules themselves live in the core package, beside the ground truth they read
+(:func:`acnomdp_envs.success.is_success`, which the leaderboard's tracks use too: the
+baselines do not import the harness that scores them); this module is the one place in
+the baselines that reads them: :func:`success_rule` builds
 the rule of a task once, and it is *passed* to :class:`~baselines.train.Trainer` and
 :func:`~baselines.train.evaluate` (``success=``), which call it on every finished
 episode's ground truth; a caller may pass any other rule.
@@ -34,7 +36,7 @@ from collections.abc import Callable
 from functools import partial
 
 from acnomdp_envs.accounting import EpisodeGroundTruth
-from leaderboard.tracks import is_success
+from acnomdp_envs.success import is_success
 
 #: ``ground truth -> succeeded?`` (``None``: the task has no success rule).
 SuccessRule = Callable[[EpisodeGroundTruth], "bool | None"]

@@ -14,47 +14,15 @@ from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from acnomdp_envs.accounting import EpisodeGroundTruth
+from acnomdp_envs.success import SUCCESS_RULES, is_success
 from leaderboard.names import check_name
+
+#: ``leaderboard.tracks.is_success`` and ``SUCCESS_RULES`` stay importable from here.
+__all__ = ["SUCCESS_RULES", "Track", "available_tracks", "is_success", "load_track"]
 
 TRACKS_DIR = Path(__file__).resolve().parent / "tracks"
 DEFAULT_TRACK = "cartpole-paper"
 PROTOCOL_VERSION = 2
-
-#: How a track decides that an episode succeeded, from the env-side ground truth.
-SUCCESS_RULES = {
-    "survive_time_limit": "not terminated: the episode ran to its time limit (CartPole)",
-    "reach_goal": "terminated: the goal was reached (Acrobot, MountainCar)",
-    "landed": "terminated with the final extrinsic reward +100 (LunarLander)",
-    "positive_return": "true extrinsic return > 0: the match was won (Pong)",
-    "goal_reward": "terminated on a positive final extrinsic reward: the goal, not a hole "
-    "or a trap (FrozenLake, TrapChain)",
-}
-
-
-def is_success(rule: str, truth: EpisodeGroundTruth) -> bool:
-    """Whether an episode with ground truth ``truth`` succeeded under ``rule``.
-
-    Example:
-        >>> from acnomdp_envs import RewardAccountant
-        >>> acc = RewardAccountant(1.0, "bonus", "withhold")
-        >>> _ = acc.pay(1.0, measured=True, done=True)
-        >>> acc.truncated = True
-        >>> is_success("survive_time_limit", acc.snapshot())
-        True
-    """
-    if rule == "survive_time_limit":
-        return truth.truncated and not truth.terminated
-    if rule == "reach_goal":
-        return truth.terminated
-    if rule == "landed":
-        return truth.terminated and bool(truth.step_extrinsic) and truth.step_extrinsic[-1] >= 100
-    if rule == "positive_return":
-        return truth.extrinsic_return > 0
-    if rule == "goal_reward":
-        return truth.terminated and bool(truth.step_extrinsic) and truth.step_extrinsic[-1] > 0
-    raise ValueError(f"success must be one of {sorted(SUCCESS_RULES)}; got {rule!r}")
-
 
 _FIELD_TYPES: dict[str, Any] = {
     "name": str,
