@@ -19,20 +19,16 @@ from typing import Any
 
 from acnomdp_envs.multiagent.aec import AECACNOMDPWrapper
 from acnomdp_envs.multiagent.parallel import ParallelACNOMDPWrapper
-from acnomdp_envs.multiagent.tasks import make
+from acnomdp_envs.multiagent.tasks import make_aec, make_parallel
 
 TASK = "pursuit_v0"
 
 
 def env(**kwargs: Any) -> AECACNOMDPWrapper:
     """The AEC version (agents act in turn)."""
-    out = make(TASK, "aec", **kwargs)
-    assert isinstance(out, AECACNOMDPWrapper)
-    return out
+    return make_aec(TASK, **kwargs)
 
 
 def parallel_env(**kwargs: Any) -> ParallelACNOMDPWrapper:
     """The Parallel version (all agents act at once)."""
-    out = make(TASK, "parallel", **kwargs)
-    assert isinstance(out, ParallelACNOMDPWrapper)
-    return out
+    return make_parallel(TASK, **kwargs)

@@ -235,6 +235,30 @@ def make(
     return par_cls(base, cost, **kwargs)
 
 
+def make_aec(task: str, **kwargs: Any) -> AECACNOMDPWrapper:
+    """:func:`make` with ``api="aec"``: a task module's ``env()`` (agents act in turn).
+
+    Example:
+        >>> type(make_aec("rps_v0", cost=0.05)).__name__
+        'AECMeasureWrapper'
+    """
+    out = make(task, "aec", **kwargs)
+    assert isinstance(out, AECACNOMDPWrapper)
+    return out
+
+
+def make_parallel(task: str, **kwargs: Any) -> ParallelACNOMDPWrapper:
+    """:func:`make` with ``api="parallel"``: a task module's ``parallel_env()``.
+
+    Example:
+        >>> type(make_parallel("rps_v0", cost=0.05, interface="macro")).__name__
+        'ParallelMacroWrapper'
+    """
+    out = make(task, "parallel", **kwargs)
+    assert isinstance(out, ParallelACNOMDPWrapper)
+    return out
+
+
 def register_envs() -> None:
     """Register every task in PettingZoo's AEC and Parallel registries (idempotent).
 
