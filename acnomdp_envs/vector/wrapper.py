@@ -52,6 +52,21 @@ from acnomdp_envs.config import (
     with_settings_signature,
 )
 from acnomdp_envs.envs.protocol import PausableVectorEnv
+from acnomdp_envs.info import (
+    BASE_INFO,
+    ENV_STEPS,
+    EPISODE_DECISIONS,
+    EPISODE_ENV_STEPS,
+    EPISODE_MEASUREMENTS,
+    MACRO_KEYS,
+    MASK,
+    MEASURED,
+    PAID_KEYS,
+    REPEAT,
+    REWARD_EXTRINSIC,
+    REWARD_INTRINSIC,
+    STEP_REWARDS,
+)
 from acnomdp_envs.seeding import STICKY_BLOCK, fill_rng, sticky_rng, sub_env_seeds
 from acnomdp_envs.streams import StreamPool
 from acnomdp_envs.vector.accounting import BatchAccountant
@@ -216,16 +231,16 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         self._cache(everything)
         zeros = np.zeros(n, np.int64)
         info = {
-            "measured": everything,
-            "_measured": self._all,
-            "episode_measurements": zeros,
-            "_episode_measurements": self._all,
-            "episode_decisions": zeros.copy(),
-            "_episode_decisions": self._all,
-            "episode_env_steps": zeros.copy(),
-            "_episode_env_steps": self._all,
-            "base_info": visible_rows(base_info, everything),
-            "_base_info": self._all,
+            MEASURED: everything,
+            MASK[MEASURED]: self._all,
+            EPISODE_MEASUREMENTS: zeros,
+            MASK[EPISODE_MEASUREMENTS]: self._all,
+            EPISODE_DECISIONS: zeros.copy(),
+            MASK[EPISODE_DECISIONS]: self._all,
+            EPISODE_ENV_STEPS: zeros.copy(),
+            MASK[EPISODE_ENV_STEPS]: self._all,
+            BASE_INFO: visible_rows(base_info, everything),
+            MASK[BASE_INFO]: self._all,
         }
         return fmt.build(everything, self._since), info
 
@@ -318,26 +333,26 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         self.last_base_info = base_info
         all_rows = self._all
         info: dict[str, Any] = {
-            "measured": measured,
-            "_measured": all_rows,
-            "reward_intrinsic": intrinsic,
-            "_reward_intrinsic": stepped,
-            "reward_extrinsic": extrinsic,
-            "_reward_extrinsic": stepped_2,
-            "env_steps": env_steps,
-            "_env_steps": stepped_3,
-            "episode_measurements": acc.measurements.copy(),
-            "_episode_measurements": all_rows,
-            "episode_decisions": acc.env_steps.copy(),
-            "_episode_decisions": all_rows,
-            "episode_env_steps": acc.env_steps.copy(),
-            "_episode_env_steps": all_rows,
+            MEASURED: measured,
+            MASK[MEASURED]: all_rows,
+            REWARD_INTRINSIC: intrinsic,
+            MASK[REWARD_INTRINSIC]: stepped,
+            REWARD_EXTRINSIC: extrinsic,
+            MASK[REWARD_EXTRINSIC]: stepped_2,
+            ENV_STEPS: env_steps,
+            MASK[ENV_STEPS]: stepped_3,
+            EPISODE_MEASUREMENTS: acc.measurements.copy(),
+            MASK[EPISODE_MEASUREMENTS]: all_rows,
+            EPISODE_DECISIONS: acc.env_steps.copy(),
+            MASK[EPISODE_DECISIONS]: all_rows,
+            EPISODE_ENV_STEPS: acc.env_steps.copy(),
+            MASK[EPISODE_ENV_STEPS]: all_rows,
         }
         if measured.tobytes() != self._no_rows:  # as SyncVectorEnv: a key no row has is absent
-            info["base_info"] = visible_rows(base_info, measured) if base_info else {}
-            info["_base_info"] = measured.copy()
+            info[BASE_INFO] = visible_rows(base_info, measured) if base_info else {}
+            info[MASK[BASE_INFO]] = measured.copy()
         if any_reset and stepped.tobytes() == self._no_rows:
-            _drop(info, ("reward_intrinsic", "reward_extrinsic", "env_steps"))
+            _drop(info, PAID_KEYS)
         if self._cache_frames:
             self._cache(measured)
         return fmt.build(measured, since), paid, terminated, truncated, info
@@ -419,32 +434,29 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         everything = np.ones(n, np.bool_)
         shown = readonly(deciding)
         info = {
-            "measured": everything,
-            "_measured": self._all,
-            "reward_intrinsic": intrinsic_sum,
-            "_reward_intrinsic": shown,
-            "reward_extrinsic": extrinsic_sum,
-            "_reward_extrinsic": shown,
-            "env_steps": taken,
-            "_env_steps": shown,
-            "episode_measurements": acc.measurements.copy(),
-            "_episode_measurements": self._all,
-            "episode_decisions": acc.decisions.copy(),
-            "_episode_decisions": self._all,
-            "episode_env_steps": acc.env_steps.copy(),
-            "_episode_env_steps": self._all,
-            "step_rewards": step_rewards,
-            "_step_rewards": shown,
-            "repeat": k,
-            "_repeat": shown,
-            "base_info": visible_rows(base_info, everything) if base_info else {},
-            "_base_info": self._all,
+            MEASURED: everything,
+            MASK[MEASURED]: self._all,
+            REWARD_INTRINSIC: intrinsic_sum,
+            MASK[REWARD_INTRINSIC]: shown,
+            REWARD_EXTRINSIC: extrinsic_sum,
+            MASK[REWARD_EXTRINSIC]: shown,
+            ENV_STEPS: taken,
+            MASK[ENV_STEPS]: shown,
+            EPISODE_MEASUREMENTS: acc.measurements.copy(),
+            MASK[EPISODE_MEASUREMENTS]: self._all,
+            EPISODE_DECISIONS: acc.decisions.copy(),
+            MASK[EPISODE_DECISIONS]: self._all,
+            EPISODE_ENV_STEPS: acc.env_steps.copy(),
+            MASK[EPISODE_ENV_STEPS]: self._all,
+            STEP_REWARDS: step_rewards,
+            MASK[STEP_REWARDS]: shown,
+            REPEAT: k,
+            MASK[REPEAT]: shown,
+            BASE_INFO: visible_rows(base_info, everything) if base_info else {},
+            MASK[BASE_INFO]: self._all,
         }
         if any_reset and deciding.tobytes() == no_rows:
-            _drop(
-                info,
-                ("reward_intrinsic", "reward_extrinsic", "env_steps", "step_rewards", "repeat"),
-            )
+            _drop(info, (*PAID_KEYS, *MACRO_KEYS))
         if self._cache_frames:
             self._cache(everything)
         return fmt.build(everything, None), total, terminated_out, truncated_out, info
@@ -477,7 +489,7 @@ def _uniforms(rng: np.random.Generator, b: int) -> npt.NDArray[np.float64]:
 def _drop(info: dict[str, Any], keys: tuple[str, ...]) -> None:
     """Remove keys (and their masks) that no sub-env has this step, as SyncVectorEnv does."""
     for key in keys:
-        del info[key], info[f"_{key}"]
+        del info[key], info[MASK[key]]
 
 
 def ground_truths(envs: Any) -> tuple[EpisodeGroundTruth, ...]:
