@@ -18,6 +18,7 @@ import pettingzoo  # type: ignore[import-untyped]
 from pettingzoo.env_registry.exceptions import FailedToImport  # type: ignore[import-untyped]
 
 from acnomdp_envs.config import INTERFACES, check_choice
+from acnomdp_envs.defaults import resolve_cost
 from acnomdp_envs.multiagent._derived_costs import DERIVED_COSTS
 from acnomdp_envs.multiagent.aec import AECACNOMDPWrapper, AECMacroWrapper, AECMeasureWrapper
 from acnomdp_envs.multiagent.agents import TIME_LIMIT_MESSAGE
@@ -220,13 +221,10 @@ def make(
     check_choice("interface", interface, INTERFACES)
     spec = TASKS[task]
     base = make_base(spec, api, render_mode, max_cycles, base_kwargs)
-    default = spec.cost
-    if cost is None or isinstance(cost, Mapping):
-        if default is None:
-            if cost is None or set(cost) != set(base.possible_agents):
-                raise ValueError(f"{task} has no default cost; pass cost=...")
-        else:
-            cost = {**dict.fromkeys(base.possible_agents, default), **(cost or {})}
+    if cost is None or isinstance(cost, Mapping):  # agents not given take the default
+        given = dict(cost or {})
+        missing = [a for a in base.possible_agents if a not in given]
+        cost = {**{a: resolve_cost(f"{task} ({a})", None, spec.cost) for a in missing}, **given}
     kwargs = {**spec.defaults, **acnomdp_kwargs}
     if api == "aec":
         aec_cls = AECMeasureWrapper if interface == "measure" else AECMacroWrapper
