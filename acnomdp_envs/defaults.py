@@ -9,6 +9,7 @@ the mean per-step extrinsic reward of random rollouts under the same protocol;
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from typing import Any, Literal
@@ -158,7 +159,7 @@ def resolve_cost(env_id: str, cost: float | None, default: float | None) -> floa
 
 
 def resolve_task(
-    task: str, cost: float | None, settings: dict[str, Any]
+    task: str, cost: float | None, settings: Mapping[str, Any]
 ) -> tuple[TaskDefaults, float, dict[str, Any]]:
     """A registered task's defaults applied to a factory's arguments (the one place).
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Unpack
 
 import gymnasium as gym
 
-from acnomdp_envs.config import INTERFACES, check_choice
+from acnomdp_envs.config import INTERFACES, ACNOMDPSettings, check_choice
 from acnomdp_envs.defaults import TASKS, TaskDefaults, resolve_task
 from acnomdp_envs.tabular.tasks import TABULAR_TASKS, register_base_envs
 from acnomdp_envs.wrappers import ACNOMDPWrapper, MacroWrapper, MeasureWrapper
@@ -25,7 +25,7 @@ def make_acnomdp(
     cost: float | None = None,
     render_mode: str | None = None,
     base_kwargs: dict[str, Any] | None = None,
-    **acnomdp_kwargs: Any,
+    **settings: Unpack[ACNOMDPSettings],
 ) -> ACNOMDPWrapper:
     """Build a registered AC-NOMDP: the base env of ``task`` under the chosen interface.
 
@@ -40,7 +40,7 @@ def make_acnomdp(
         cost: The measurement cost; ``None`` takes the task's default.
         render_mode: Passed to the base env.
         base_kwargs: Overrides of the base env's keyword arguments (its protocol).
-        **acnomdp_kwargs: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field.
+        **settings: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field.
 
     Example:
         >>> import gymnasium as gym
@@ -50,13 +50,13 @@ def make_acnomdp(
         (Discrete(6), 'macro')
     """
     check_choice("interface", interface, INTERFACES)
-    defaults, cost, settings = resolve_task(task, cost, acnomdp_kwargs)
+    defaults, cost, resolved = resolve_task(task, cost, settings)
     kwargs = {**defaults.base_kwargs, **(base_kwargs or {})}
     base = gym.make(
         defaults.base_id, render_mode=render_mode, disable_env_checker=True, **kwargs
     ).unwrapped
     wrapper_cls = MeasureWrapper if interface == "measure" else MacroWrapper
-    env = wrapper_cls(base, cost, **settings)
+    env = wrapper_cls(base, cost, **resolved)
     env._registered_spec = True
     return env
 

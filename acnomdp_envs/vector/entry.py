@@ -14,11 +14,11 @@ layer's, in env steps, as for the single env.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Unpack
 
 from gymnasium.vector import VectorEnv
 
-from acnomdp_envs.config import INTERFACES, check_choice
+from acnomdp_envs.config import INTERFACES, ACNOMDPSettings, check_choice
 from acnomdp_envs.defaults import TASKS, resolve_task
 from acnomdp_envs.registration import has_batched_implementation
 from acnomdp_envs.vector.wrapper import ACNOMDPVectorWrapper
@@ -31,7 +31,7 @@ def make_acnomdp_vector(
     cost: float | None = None,
     render_mode: str | None = None,
     base_kwargs: dict[str, Any] | None = None,
-    **acnomdp_kwargs: Any,
+    **settings: Unpack[ACNOMDPSettings],
 ) -> ACNOMDPVectorWrapper:
     """Build the batched AC-NOMDP vector env of ``task`` (call it through ``make_vec``).
 
@@ -44,7 +44,7 @@ def make_acnomdp_vector(
         base_kwargs: Overrides of the batched base env's keyword arguments
             (CartPole: ``sutton_barto_reward``; Atari: the fields of
             :data:`~acnomdp_envs.envs.atari.ATARI_VECTOR_PROTOCOL`).
-        **acnomdp_kwargs: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field.
+        **settings: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field.
 
     Example:
         >>> import gymnasium as gym
@@ -60,7 +60,7 @@ def make_acnomdp_vector(
             f"'async' (batched: CartPole and the {len(batched) - 1} ALE games)"
         )
     check_choice("interface", interface, INTERFACES)
-    defaults, cost, settings = resolve_task(task, cost, acnomdp_kwargs)
+    defaults, cost, resolved = resolve_task(task, cost, settings)
     base: VectorEnv  # type: ignore[type-arg]
     if task == "CartPole":
         from acnomdp_envs.envs.cartpole import CartPoleBatchVectorEnv
@@ -80,9 +80,9 @@ def make_acnomdp_vector(
             raise ValueError("the vector Atari envs do not render; use render_mode=None")
         protocol = vector_protocol(defaults.base_kwargs, dict(base_kwargs or {}))
         game = protocol.pop("game")
-        if interface == "measure" and settings["time_limit"] is None:
+        if interface == "measure" and resolved["time_limit"] is None:
             # Every sub-env steps on every call: ale-py's own vector env (one thread pool).
             base = import_atari_vector_env()(game, num_envs, **protocol)
         else:  # sub-envs must be able to wait (macro) or be reset alone (a time limit)
             base = AtariBatchVectorEnv(game, num_envs, **protocol)
-    return ACNOMDPVectorWrapper(base, cost, interface=interface, **settings)  # type: ignore[arg-type]
+    return ACNOMDPVectorWrapper(base, cost, interface=interface, **resolved)  # type: ignore[arg-type]
