@@ -25,10 +25,17 @@ ROUNDS = 31
 STEPS = 5_000
 
 
-@pytest.mark.parametrize(
-    ("interface", "target"), [("measure", 0.90), ("macro", 0.85)], ids=["measure", "macro"]
-)
-def test_cartpole_wrapped_vs_raw(benchmark: Any, interface: str, target: float) -> None:
+#: (interface, the issue's target, the regression floor asserted). Measured 2026-12-18
+#: (load 4, 3 runs): measure 0.875-0.882, macro 0.831-0.838 -- both below the targets.
+#: The floors sit ~0.03 below that (this machine's run-to-run noise) and above the code
+#: before the compiled step (0.82-0.83 / 0.76-0.78), so a return to it fails.
+CASES = [("measure", 0.90, 0.85), ("macro", 0.85, 0.80)]
+
+
+@pytest.mark.parametrize(("interface", "target", "floor"), CASES, ids=["measure", "macro"])
+def test_cartpole_wrapped_vs_raw(
+    benchmark: Any, interface: str, target: float, floor: float
+) -> None:
     """ACNOMDP-CartPole-v0 env steps/s over raw CartPole-v1 (gym.make, pre-drawn actions)."""
     rng = np.random.default_rng(0)
     raw_env = gym.make("CartPole-v1")
@@ -43,6 +50,6 @@ def test_cartpole_wrapped_vs_raw(benchmark: Any, interface: str, target: float) 
         f"\nCartPole {interface}: raw {result['raw_steps_per_s']:,.0f} steps/s, wrapped "
         f"{result['wrapped_steps_per_s']:,.0f} env steps/s, ratio {result['ratio']:.3f} "
         f"[{result['ratio_min']:.3f}, {result['ratio_max']:.3f}] over {ROUNDS} rounds"
-        f" (target >= {target})"
+        f" (target >= {target}, floor {floor})"
     )
-    assert result["ratio"] > 0
+    assert result["ratio"] >= floor, f"{interface}: ratio {result['ratio']:.3f} < {floor}"
