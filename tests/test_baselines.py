@@ -29,6 +29,7 @@ from baselines.reference_agents import (  # noqa: E402
 from baselines.replay import NStepAccumulator, ReplayBuffer, SumTree  # noqa: E402
 from baselines.train import Trainer, evaluate, parse_args  # noqa: E402
 from leaderboard.protocol import build_agent  # noqa: E402
+from tests.utils import load_script  # noqa: E402
 
 torch.set_num_threads(1)
 
@@ -527,22 +528,11 @@ def test_task_success_rules() -> None:
     assert success(lander, env.get_wrapper_attr("ground_truth")) is False
 
 
-def _pong_smoke_module(name: str = "pong_smoke") -> Any:
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_fixed_batch_fit_drives_the_td_loss_down_with_frozen_targets(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """scripts/pong_smoke.py's pipeline check, on a CartPole run (no ALE needed)."""
-    smoke = _pong_smoke_module()
+    smoke = load_script("pong_smoke")
     t = _tiny("dmsoa", tmp_path)
     t.train()
 
@@ -683,8 +673,8 @@ def test_cli_help_documents_every_flag_and_refuses_prefixes(
 
 
 def test_publish_leaves_a_live_run_alone_and_resumes(tmp_path: Path) -> None:
-    publish = _pong_smoke_module("pong_publish").publish
-    progress = _pong_smoke_module("pong_progress")
+    publish = load_script("pong_publish").publish
+    progress = load_script("pong_progress")
     kw = {"total_env_steps": 600, "checkpoint_interval": 150, "validation_interval": 200}
     run_dir = tmp_path / "run"
     _tiny("dmsoa", run_dir, run_kw={**kw, "validation_episodes": 1}).train(stop_at=500)

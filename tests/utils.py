@@ -1,4 +1,5 @@
-"""Shared test utilities: the registered ids, the settings' values, one equality helper.
+"""Shared test utilities: the registered ids, the settings' values, one equality helper,
+the loader of ``scripts/`` modules.
 
 Modelled on Minigrid's ``tests/utils.py``: the ids come from the Gymnasium registry
 (what a user can ``gym.make``), the settings' allowed values from the package's own
@@ -14,6 +15,10 @@ Example:
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
 from typing import Any, get_args
 
 import gymnasium as gym
@@ -31,6 +36,17 @@ INTERFACES: tuple[str, ...] = get_args(Interface)
 COST_MODELS: tuple[str, ...] = get_args(CostModel)
 REWARD_MODES: tuple[str, ...] = get_args(RewardMode)
 STALE_FILLS: tuple[str, ...] = get_args(StaleFill)
+
+
+def load_script(name: str) -> ModuleType:
+    """The module ``scripts/<name>.py`` (scripts are not a package), freshly executed."""
+    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses and pickle look their module up there
+    spec.loader.exec_module(module)
+    return module
 
 
 def property_settings(max_examples: int) -> settings:

@@ -1,0 +1,144 @@
+"""The maintainers' scripts whose outputs the board or the docs publish.
+
+``scripts/reproduce_baselines.py`` must train each track's baselines on the track's
+own env; ``scripts/clairvoyant_reference.py`` (a track's upper reference) must play a
+trained policy on the true state and never pay a measurement; ``scripts/pong_raster.py``
+must record the console's state once per env step, aligned with the ground truth.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import acnomdp_envs  # noqa: F401  (registers the ids)
+from leaderboard.tracks import load_track
+from tests.utils import load_script
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# ------------------------------------------------------------- reproduce_baselines
+def test_track_profiles_train_on_the_track_files_env() -> None:
+    reproduce = load_script("reproduce_baselines")
+    with_track = {k: p for k, p in reproduce.PROFILES.items() if "track" in p}
+    assert with_track, "no profile reads its env from a track file"
+    for task, profile in with_track.items():
+        track = load_track(profile["track"])
+        assert reproduce.profile_env_kwargs(profile) == track.env_kwargs, task
+        published = sorted((ROOT / "baselines" / "results" / task).glob("*/seed*/summary.json"))
+        assert published, f"{task}: no published run"
+        on_track = gym.make(track.env_id, **track.env_kwargs).spec
+        for path in published:  # what the published runs trained on, defaults resolved
+            trained = json.loads(path.read_text())["run"]["env_kwargs"]
+            spec = gym.make(track.env_id, **trained).spec
+            assert spec is not None and on_track is not None
+            assert spec.kwargs == on_track.kwargs, path
+    with pytest.raises(ValueError, match="env_id"):
+        reproduce.profile_env_kwargs({"env_id": "ACNOMDP-Acrobot-v0", "track": "cartpole-sticky"})
+    own = {"env_id": "ACNOMDP-CartPole-v0", "env_kwargs": {"cost": 2.0}}
+    assert reproduce.profile_env_kwargs(own) == {"cost": 2.0}
+    assert reproduce.profile_env_kwargs({"env_id": "ACNOMDP-CartPole-v0"}) == {}
+
+
+# ------------------------------------------------------------ clairvoyant_reference
+@pytest.fixture(scope="module")
+def clairvoyant() -> Any:
+    pytest.importorskip("torch")
+    return load_script("clairvoyant_reference")
+
+
+def test_clairvoyant_probe_settings_are_the_tracks_envs(clairvoyant: Any) -> None:
+    for track in clairvoyant.TRACK_SETTINGS:
+        clairvoyant.check_setting(track)  # raises SystemExit on any difference
+
+
+@pytest.mark.parametrize("own_k", [False, True])
+def test_clairvoyant_plays_the_true_state_and_never_measures(clairvoyant: Any, own_k: bool) -> None:
+    track = load_track("cartpole-sticky")
+    entry = next(e for e in clairvoyant.trained_runs(track.name) if e["interface"] == "macro")
+    row = clairvoyant.run(track.name, entry, 2, own_k)
+    assert row["agent"] == ("clairvoyant-macro-" if own_k else "clairvoyant-") + entry["entry"]
+    assert row["measurements"] == [0, 0]  # paid as an agent that never measures
+    cost = track.env_kwargs["cost"]
+    assert track.env_kwargs.get("reward_mode", "withhold") == "withhold"
+    for costed, extrinsic, steps in zip(
+        row["costed"], row["extrinsic"], row["env_steps"], strict=True
+    ):
+        # the bonus for every env step; of the extrinsic reward (+1 per step) only the
+        # episode's last, whose state ends the episode, is paid
+        assert costed == pytest.approx(cost * steps + 1.0) and extrinsic == steps
+    # it controls: a policy that sees the true state keeps the pole up far longer than
+    # one acting on the reset observation alone (never-measure falls within ~10-40 steps)
+    assert min(row["env_steps"]) > 100
+
+
+def test_clairvoyant_acts_on_the_true_state_not_the_stale_observation(clairvoyant: Any) -> None:
+    track = load_track("cartpole-sticky")
+    entry = next(e for e in clairvoyant.trained_runs(track.name) if e["interface"] == "macro")
+    agent = clairvoyant.load_agent(entry, dict(track.env_kwargs), track.env_id)
+    seen: list[np.ndarray] = []
+    act = agent.act
+    agent.act = lambda obs: seen.append(np.array(obs)) or act(obs)  # type: ignore[func-returns-value]
+    setting = next(
+        s
+        for s in clairvoyant.probe_tracks.SETTINGS
+        if s.key == clairvoyant.TRACK_SETTINGS[track.name]
+    )
+    env = clairvoyant.probe_tracks.make_env(setting, clairvoyant=True)
+    clairvoyant.play(env, agent, "macro", 2, 20000, own_k=False)
+    truth = env.get_wrapper_attr("ground_truth")
+    assert len(seen) == truth.env_steps and truth.measurements == 0
+    assert len({o.tobytes() for o in seen}) == len(seen)  # a new (true) state every step
+
+
+# ---------------------------------------------------------------------- pong_raster
+@pytest.fixture(scope="module")
+def raster() -> Any:
+    pytest.importorskip("ale_py")
+    pytest.importorskip("matplotlib")
+    return load_script("pong_raster")
+
+
+@pytest.mark.parametrize("interface", ["measure", "macro"])
+def test_pong_raster_records_one_console_state_per_env_step(raster: Any, interface: str) -> None:
+    trace = raster.Trace()
+    env = raster.pong_env(interface, trace)
+    reference = gym.make("ACNOMDP-Pong-v0", interface=interface)
+    obs, _ = env.reset(seed=3)
+    ref_obs, _ = reference.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(60):  # the same env as gym.make builds: same observations, same payments
+        action = int(rng.integers(env.action_space.n))
+        out, ref = env.step(action), reference.step(action)
+        np.testing.assert_array_equal(out[0], ref[0])
+        assert out[1:4] == ref[1:4]
+    truth = env.get_wrapper_attr("ground_truth")
+    assert len(trace.ball_y) == len(trace.paddle_y) == truth.env_steps > 60 - 1
+    assert np.isfinite(trace.paddle_y).all() and len(set(trace.paddle_y)) > 1  # it moves
+
+
+def test_pong_raster_summary_and_window() -> None:
+    raster = load_script("pong_raster")
+    trace = raster.Trace(
+        ball_x=[10.0, 20.0, 30.0, 20.0, 10.0, np.nan],
+        ball_y=[1.0] * 6,
+        paddle_y=[2.0] * 6,
+        measured=(True, False, True, True, False, True),
+        extrinsic=(0.0, 0.0, -1.0, 0.0, 1.0, 0.0),
+        repeats=(1,) * 6,
+        score=0.0,
+    )
+    assert raster.first_points(trace, 1) == 3 and raster.first_points(trace, 2) == 5
+    assert raster.first_points(trace, 9) == 5  # fewer points played: up to the last
+    s = raster.summary("x", trace, 5)
+    assert (s["env_steps"], s["measurements"], s["points"]) == (5, 3, [-1, 1])
+    assert s["measured_fraction_ball_towards"] == 0.5  # steps 2, 3 (x grows): F, T
+    assert s["measured_fraction_ball_away"] == 0.5  # steps 4, 5: T, F
+    with pytest.raises(Exception, match=r"--run must be NAME=package\.module:Class=WEIGHTS"):
+        raster.parse_run("dmsoa=baselines.dmsoa:DMSOA")
