@@ -50,7 +50,7 @@ import numpy as np
 
 import acnomdp_envs
 from acnomdp_envs import MeasureWrapper
-from acnomdp_envs.defaults import TASKS
+from acnomdp_envs.defaults import TASKS, resolve_task
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # baselines/ and leaderboard/ from a checkout
@@ -91,7 +91,12 @@ class Setting:
         return f"{self.task}/{self.label}"
 
 
-SUCCESS = {"CartPole": "survive_time_limit", "Acrobot": "reach_goal", "LunarLander": "landed"}
+SUCCESS = {
+    "CartPole": "survive_time_limit",
+    "Acrobot": "reach_goal",
+    "LunarLander": "landed",
+    "Pong": "positive_return",
+}
 
 SETTINGS: tuple[Setting, ...] = (
     *(
@@ -122,6 +127,10 @@ SETTINGS: tuple[Setting, ...] = (
         "defer-wind10-sticky0.1",
         {"reward_mode": "defer", "base_kwargs": WIND, "sticky_actions": 0.1},
     ),
+    # Pong: the paper's setting and the one with the extrinsic reward deferred (no MPC:
+    # the tracking controller has no model, only the clairvoyant and the references).
+    Setting("Pong", "paper", {}),
+    Setting("Pong", "defer", {"reward_mode": "defer"}),
 )
 
 #: The proposed tracks: name, the setting whose probes back it, a description.
@@ -278,10 +287,45 @@ class LunarLanderController:
         return self.model.predict(state, control)
 
 
+class PongController:
+    """Move the right paddle's centre toward the ball's height, read from the RGB frame.
+
+    No model (no MPC schedules): it only plays the clairvoyant, on the true frame every
+    env step. The field is rows 34-193; the agent's paddle is the green of columns
+    140-143, the ball the white anywhere on the field. A paddle partly above or below
+    the field shows fewer than its 16 rows: its centre is moved by the hidden half.
+    ``RIGHT`` (2) moves the paddle up, ``LEFT`` (3) down; between points, ``NOOP``.
+    """
+
+    n_controls = 6
+    PADDLE_RGB = np.array([92, 186, 92], dtype=np.uint8)
+    BALL_RGB = np.array([236, 236, 236], dtype=np.uint8)
+
+    @classmethod
+    def state_of(cls, frame: np.ndarray) -> tuple[float, float]:
+        """``(ball row, paddle centre row)`` on the field; NaN where not on screen."""
+        field = frame[34:194]
+        paddle = np.flatnonzero((field[:, 140:144] == cls.PADDLE_RGB).all(-1).any(1))
+        ball = np.flatnonzero((field == cls.BALL_RGB).all(-1).any(1))
+        centre = math.nan
+        if len(paddle):
+            hidden = (16 - len(paddle)) / 2 if len(paddle) < 16 else 0.0
+            centre = float(paddle.mean()) + (-hidden if paddle[0] == 0 else hidden)
+        return (float(ball.mean()) if len(ball) else math.nan, centre)
+
+    @staticmethod
+    def control(state: tuple[float, float]) -> int:
+        ball, paddle = state
+        if math.isnan(ball) or math.isnan(paddle):
+            return 0
+        return 3 if ball > paddle + 2 else 2 if ball < paddle - 2 else 0
+
+
 CONTROLLERS: dict[str, Callable[[], Any]] = {
     "CartPole": CartPoleController,
     "Acrobot": AcrobotController,
     "LunarLander": LunarLanderController,
+    "Pong": PongController,
 }
 
 
@@ -302,13 +346,13 @@ def make_env(setting: Setting, clairvoyant: bool = False) -> Any:
     """The registered id; for the clairvoyant the same AC-NOMDP over a peeking base."""
     if not clairvoyant:
         return gym.make(setting.env_id, **setting.env_kwargs)
-    task = TASKS[setting.task]
     kwargs = dict(setting.env_kwargs)
-    base_kwargs = {**task.base_kwargs, **kwargs.pop("base_kwargs", {})}
+    base_overrides = kwargs.pop("base_kwargs", {})
+    # the task's defaults as gym.make applies them (and its extra's base envs registered)
+    task, cost, settings = resolve_task(setting.task, kwargs.pop("cost", None), kwargs)
+    base_kwargs = {**task.base_kwargs, **base_overrides}
     base = gym.make(task.base_id, disable_env_checker=True, **base_kwargs).unwrapped
-    kwargs.setdefault("time_limit", task.time_limit)
-    cost = kwargs.pop("cost", task.cost)
-    return MeasureWrapper(Peek(base), cost, **kwargs)
+    return MeasureWrapper(Peek(base), cost, **settings)
 
 
 # ---------------------------------------------------------------------------
@@ -358,8 +402,11 @@ def play_reference(env: Any, agent: Any, seed: int) -> None:
         done = terminated or truncated
 
 
-def agent_names() -> list[str]:
-    return [f"mpc-every-{k}" if k else "mpc-never" for k in SCHEDULES] + [
+def agent_names(task: str) -> list[str]:
+    """The agents probed on ``task``: the MPC schedules where its controller has a model."""
+    mpc = [f"mpc-every-{k}" if k else "mpc-never" for k in SCHEDULES]
+    return [
+        *(mpc if hasattr(CONTROLLERS[task], "predict") else []),
         "clairvoyant",
         *REFERENCE_AGENTS,
     ]
@@ -487,7 +534,7 @@ def sweep_table(results: dict[tuple[str, str], dict[str, Any]], task: str) -> No
 def report(results: dict[tuple[str, str], dict[str, Any]]) -> None:
     """One Markdown table per setting: success, costed return with CI, per agent."""
     for setting in SETTINGS:
-        rows = [(a, results.get((setting.key, a))) for a in agent_names()]
+        rows = [(a, results.get((setting.key, a))) for a in agent_names(setting.task)]
         if not any(r for _, r in rows):
             continue
         print(f"\n{setting.key} ({setting.env_id}, {json.dumps(setting.env_kwargs)})\n")
@@ -525,6 +572,55 @@ def reference(row: dict[str, Any], how: str) -> dict[str, Any]:
         "seeds": row["seeds"],
         "how": how,
     }
+
+
+def track_references(
+    results: dict[tuple[str, str], dict[str, Any]], key: str
+) -> dict[str, dict[str, Any]]:
+    """A track file's ``references`` from setting ``key``'s probes: the best no-training
+    agent (lower) and the clairvoyant (upper), with 95% CIs and how they were measured."""
+    refs = [results[(key, a)] for a in REFERENCE_AGENTS if (key, a) in results]
+    if not refs or (key, "clairvoyant") not in results:
+        raise ValueError(f"setting {key!r} needs the reference agents and the clairvoyant")
+    best = max(refs, key=lambda r: float(np.mean(r["costed"])))
+    clair = results[(key, "clairvoyant")]
+    task = key.split("/")[0]
+    controller = (CONTROLLERS[task].__doc__ or "").strip().split("\n")[0].rstrip(".")
+    out = {}
+    for name, row, how in (
+        (
+            "lower",
+            best,
+            f"best mean costed return of the no-training agents of baselines.reference_agents "
+            f"(random control; random, always, never, every-2, every-3, every-5 measure "
+            f"rules): {best['agent']}, measure interface",
+        ),
+        (
+            "upper",
+            clair,
+            f"clairvoyant: {controller}, on the true state every env step, never "
+            f"measuring (paid as an agent that never measures)",
+        ),
+    ):
+        s = summary(row)
+        seeds = f"probe seeds {row['seeds'][0]}-{row['seeds'][1]}"
+        out[name] = {
+            "score": round(s["costed_mean"], 2),
+            "ci": [round(v, 2) for v in s["costed_ci95"]],
+            "how": f"{how}; {row['episodes']} episodes, {seeds} (scripts/probe_tracks.py)",
+        }
+    return out
+
+
+def write_references(results: dict[tuple[str, str], dict[str, Any]], track: str, key: str) -> Path:
+    """Store :func:`track_references` of ``key`` in ``leaderboard/tracks/<track>.json``."""
+    path = ROOT / "leaderboard" / "tracks" / f"{track}.json"
+    if not path.exists():
+        raise SystemExit(f"--write-references: no track file {path}")
+    doc = json.loads(path.read_text())
+    doc["references"] = track_references(results, key)
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    return path
 
 
 def proposed_tracks(results: dict[tuple[str, str], dict[str, Any]]) -> dict[str, Any]:
@@ -570,7 +666,7 @@ def proposed_tracks(results: dict[tuple[str, str], dict[str, Any]]) -> dict[str,
                             results[(key, a)], results[(key, "mpc-every-1")]
                         ),
                     }
-                    for a in agent_names()
+                    for a in agent_names(setting.task)
                     if (key, a) in results and (a.startswith("mpc") or a == "clairvoyant")
                 },
             }
@@ -594,6 +690,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--report", action="store_true", help="print the tables only")
     parser.add_argument("--write-docs", type=Path, default=None)
+    parser.add_argument(
+        "--write-references",
+        metavar="TRACK=SETTING",
+        action="append",
+        default=[],
+        help="store SETTING's best no-training agent and clairvoyant as TRACK's references "
+        "(leaderboard/tracks/TRACK.json; outside the track hash)",
+    )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1; got {args.episodes}")
@@ -610,7 +714,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.settings and setting.key not in args.settings.split(",")
             ):
                 continue
-            for name in agent_names():
+            for name in agent_names(setting.task):
                 done = results.get((setting.key, name))
                 if done is not None and done["episodes"] >= args.episodes:
                     continue
@@ -631,6 +735,10 @@ def main(argv: list[str] | None = None) -> int:
         doc = proposed_tracks(results)
         args.write_docs.write_text(json.dumps(doc, indent=2) + "\n")
         print(f"\nwrote {args.write_docs}")
+    for pair in args.write_references:
+        track, _, key = pair.partition("=")
+        path = write_references(results, track, key)
+        print(f"wrote the references of {key} into {path}")
     return 0
 
 

@@ -142,3 +142,28 @@ def test_pong_raster_summary_and_window() -> None:
     assert s["measured_fraction_ball_away"] == 0.5  # steps 4, 5: T, F
     with pytest.raises(Exception, match=r"--run must be NAME=package\.module:Class=WEIGHTS"):
         raster.parse_run("dmsoa=baselines.dmsoa:DMSOA")
+
+
+# ---------------------------------------------------------------------- probe_tracks
+def test_pong_clairvoyant_reads_the_ball_and_paddle_from_the_true_frame() -> None:
+    """PongController.state_of (the Pong tracks' upper reference) against the console's
+    RAM: the same heights as scripts/pong_raster.py reads, within two rows."""
+    pytest.importorskip("ale_py")
+    probe = load_script("probe_tracks")
+    raster = load_script("pong_raster")
+    setting = next(s for s in probe.SETTINGS if s.key == "Pong/defer")
+    env = probe.make_env(setting, clairvoyant=True)
+    env.reset(seed=0)
+    peek, ale = env.env, env.unwrapped.ale
+    ctrl, compared = probe.PongController(), 0
+    for t in range(200):
+        ball, paddle = ctrl.state_of(np.asarray(peek.true_obs))
+        ram = ale.getRAM()
+        if ram[raster.BALL_X] and ram[raster.BALL_Y] and not np.isnan(ball):
+            assert abs(ball - (float(ram[raster.BALL_Y]) - 46.5)) <= 2, t
+            assert abs(paddle - (float(ram[raster.PADDLE_Y]) - 40.0)) <= 2, t
+            compared += 1
+        env.step(ctrl.control((ball, paddle)))  # measure bit 0: never measures
+    assert compared > 100
+    assert env.get_wrapper_attr("ground_truth").measurements == 0
+    assert probe.agent_names("Pong") == ["clairvoyant", *probe.REFERENCE_AGENTS]
