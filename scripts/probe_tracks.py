@@ -585,7 +585,8 @@ def track_references(
     best = max(refs, key=lambda r: float(np.mean(r["costed"])))
     clair = results[(key, "clairvoyant")]
     task = key.split("/")[0]
-    controller = (CONTROLLERS[task].__doc__ or "").strip().split("\n")[0].rstrip(".")
+    first_line = (CONTROLLERS[task].__doc__ or "").strip().split("\n")[0].rstrip(".")
+    controller = f"the lean controller ({first_line[:1].lower()}{first_line[1:]})"
     out = {}
     for name, row, how in (
         (
