@@ -5,16 +5,16 @@
         --points 2 --seed 10000 --out docs/pong_raster.png
 
 Plays one greedy game of ``ACNOMDP-Pong-v0`` (the paper's cost 0.001, rewards withheld)
-per ``--run`` and draws its first ``--points`` points: the ball's and the agent's
-paddle's height every env step (read from the console's RAM by this trusted script,
-never shown to the agent), the env steps whose state the agent measured (for DMSOA the
-last env step of each macro action) and the points won or lost. The figure shows where
-an agent spends its measurements (around the ball's approach, or evenly) and what it
-did not see.
+per ``--run`` and draws ``--points`` of its points from ``--first-point`` on: the
+ball's and the agent's paddle's height every env step (read from the console's RAM by
+this trusted script, never shown to the agent), the env steps whose state the agent
+measured (for DMSOA the last env step of each macro action) and the points won or
+lost. The figure shows where an agent spends its measurements (around the ball's
+approach, or evenly) and what it did not see.
 
-Prints one JSON object per run: the env steps and measurements of the points drawn, the
-measured fraction while the ball comes towards the agent and while it goes away, and
-the game's score.
+Prints one JSON object per run: the env steps and measurements of the points drawn,
+the measured fraction while the ball comes towards the agent and while it goes away,
+the game's points in order (``+`` won, ``-`` lost) and its score.
 
 The RAM addresses (Pong's ball at bytes 49/54, the right paddle at 51) were checked
 against the rendered frames; the heights are converted to rows of the playing field
@@ -105,23 +105,31 @@ def play(agent_name: str, weights: str, seed: int) -> Trace:
     return trace
 
 
-def first_points(trace: Trace, points: int) -> int:
-    """The env steps up to and including the ``points``-th point."""
+def point_window(trace: Trace, points: int, first: int = 1) -> tuple[int, int]:
+    """``(begin, end)``: the env steps of points ``first`` .. ``first + points - 1``
+    (1-based, as played; ``begin`` is the env step after the point before ``first``),
+    cut at the game's last point."""
     scored = np.flatnonzero(np.asarray(trace.extrinsic) != 0.0)
-    return int(scored[min(points, len(scored)) - 1]) + 1 if len(scored) else len(trace.extrinsic)
+    if not len(scored):
+        return 0, len(trace.extrinsic)
+    last = min(first + points - 1, len(scored))
+    begin = int(scored[first - 2]) + 1 if 1 < first <= len(scored) else 0
+    return begin, int(scored[last - 1]) + 1
 
 
-def summary(name: str, trace: Trace, steps: int) -> dict[str, Any]:
-    """Figures of the first ``steps`` env steps: measurements, towards/away fractions."""
-    measured = np.asarray(trace.measured[:steps])
-    x = np.asarray(trace.ball_x[:steps])
-    towards = np.zeros(steps, dtype=bool)
+def summary(name: str, trace: Trace, window: tuple[int, int]) -> dict[str, Any]:
+    """Figures of the env steps in ``window``: measurements, towards/away fractions."""
+    begin, end = window
+    measured = np.asarray(trace.measured[begin:end])
+    x = np.asarray(trace.ball_x[begin:end])
+    towards = np.zeros(len(x), dtype=bool)
     towards[1:] = np.diff(x) > 0  # the agent's paddle is on the right
-    away = np.zeros(steps, dtype=bool)
+    away = np.zeros(len(x), dtype=bool)
     away[1:] = np.diff(x) < 0
     return {
         "run": name,
-        "env_steps": steps,
+        "window": [begin, end],
+        "env_steps": end - begin,
         "measurements": int(measured.sum()),
         "measured_fraction": round(float(measured.mean()), 3),
         "measured_fraction_ball_towards": round(float(measured[towards].mean()), 3)
@@ -130,14 +138,15 @@ def summary(name: str, trace: Trace, steps: int) -> dict[str, Any]:
         "measured_fraction_ball_away": round(float(measured[away].mean()), 3)
         if away.any()
         else None,
-        "points": [int(r) for r in np.asarray(trace.extrinsic[:steps]) if r != 0.0],
+        "points": [int(r) for r in np.asarray(trace.extrinsic[begin:end]) if r != 0.0],
+        "game_points": "".join("+" if r > 0 else "-" for r in trace.extrinsic if r != 0.0),
         "game_score": trace.score,
         "game_env_steps": len(trace.measured),
         "game_measurements": int(np.sum(trace.measured)),
     }
 
 
-def figure(traces: dict[str, tuple[Trace, int]], path: Path) -> None:
+def figure(traces: dict[str, tuple[Trace, tuple[int, int]]], path: Path) -> None:
     """One panel per run: heights, measured steps, points."""
     import matplotlib
 
@@ -145,17 +154,18 @@ def figure(traces: dict[str, tuple[Trace, int]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(traces), 1, figsize=(13, 3.4 * len(traces)), squeeze=False)
-    for ax, (name, (trace, steps)) in zip(axes[:, 0], traces.items(), strict=True):
-        t = np.arange(1, steps + 1)
-        ax.plot(t, trace.ball_y[:steps], color="0.2", lw=1.2, label="ball height")
-        ax.plot(t, trace.paddle_y[:steps], color="tab:green", lw=1.2, label="agent's paddle")
-        measured = np.flatnonzero(np.asarray(trace.measured[:steps])) + 1
+    for ax, (name, (trace, (begin, end))) in zip(axes[:, 0], traces.items(), strict=True):
+        steps = end - begin
+        t = np.arange(begin + 1, end + 1)
+        ax.plot(t, trace.ball_y[begin:end], color="0.2", lw=1.2, label="ball height")
+        ax.plot(t, trace.paddle_y[begin:end], color="tab:green", lw=1.2, label="agent's paddle")
+        measured = np.flatnonzero(np.asarray(trace.measured[begin:end])) + begin + 1
         ax.vlines(measured, 172, 182, color="tab:blue", lw=0.8, label="measured env step")
-        for i, r in enumerate(trace.extrinsic[:steps]):
+        for i, r in enumerate(trace.extrinsic[begin:end]):
             if r != 0.0:
-                ax.axvline(i + 1, color="tab:green" if r > 0 else "tab:red", ls="--", lw=1)
+                ax.axvline(begin + i + 1, color="tab:green" if r > 0 else "tab:red", ls="--", lw=1)
         ax.set_ylim(195, -5)  # screen rows grow downwards
-        ax.set_xlim(0, steps + 1)
+        ax.set_xlim(begin, end + 1)
         ax.set_ylabel("row of the field")
         n = len(measured)
         ax.set_title(
@@ -186,17 +196,21 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--run", type=parse_run, action="append", required=True)
     parser.add_argument("--points", type=int, default=2, help="points to draw (>= 1)")
+    parser.add_argument(
+        "--first-point", type=int, default=1, help="the first point drawn (1-based, >= 1)"
+    )
     parser.add_argument("--seed", type=int, default=10000, help="the game's reset seed")
     parser.add_argument("--out", type=Path, default=Path("runs/pong/pong_raster.png"))
     args = parser.parse_args(argv)
-    if args.points < 1:
-        parser.error(f"--points must be >= 1; got {args.points}")
-    traces: dict[str, tuple[Trace, int]] = {}
+    for flag, value in (("--points", args.points), ("--first-point", args.first_point)):
+        if value < 1:
+            parser.error(f"{flag} must be >= 1; got {value}")
+    traces: dict[str, tuple[Trace, tuple[int, int]]] = {}
     for name, agent, weights in args.run:
         trace = play(agent, weights, args.seed)
-        steps = first_points(trace, args.points)
-        traces[name] = (trace, steps)
-        print(json.dumps(summary(name, trace, steps)))
+        window = point_window(trace, args.points, args.first_point)
+        traces[name] = (trace, window)
+        print(json.dumps(summary(name, trace, window)))
     figure(traces, args.out)
     print(json.dumps({"figure": str(args.out)}))
 

@@ -134,10 +134,13 @@ def test_pong_raster_summary_and_window() -> None:
         repeats=(1,) * 6,
         score=0.0,
     )
-    assert raster.first_points(trace, 1) == 3 and raster.first_points(trace, 2) == 5
-    assert raster.first_points(trace, 9) == 5  # fewer points played: up to the last
-    s = raster.summary("x", trace, 5)
+    assert raster.point_window(trace, 1) == (0, 3) and raster.point_window(trace, 2) == (0, 5)
+    assert raster.point_window(trace, 9) == (0, 5)  # fewer points played: up to the last
+    assert raster.point_window(trace, 1, first=2) == (3, 5)
+    assert raster.summary("x", trace, (3, 5))["points"] == [1]
+    s = raster.summary("x", trace, (0, 5))
     assert (s["env_steps"], s["measurements"], s["points"]) == (5, 3, [-1, 1])
+    assert s["game_points"] == "-+"
     assert s["measured_fraction_ball_towards"] == 0.5  # steps 2, 3 (x grows): F, T
     assert s["measured_fraction_ball_away"] == 0.5  # steps 4, 5: T, F
     with pytest.raises(Exception, match=r"--run must be NAME=package\.module:Class=WEIGHTS"):
