@@ -108,8 +108,10 @@ def play(agent_name: str, weights: str, seed: int) -> Trace:
 def point_window(trace: Trace, points: int, first: int = 1) -> tuple[int, int]:
     """``(begin, end)``: the env steps of points ``first`` .. ``first + points - 1``
     (1-based, as played; ``begin`` is the env step after the point before ``first``),
-    cut at the game's last point."""
+    cut at the game's last point; a ``first`` beyond the points played is an error."""
     scored = np.flatnonzero(np.asarray(trace.extrinsic) != 0.0)
+    if first > max(len(scored), 1):
+        raise ValueError(f"--first-point {first}: the game has {len(scored)} points")
     if not len(scored):
         return 0, len(trace.extrinsic)
     last = min(first + points - 1, len(scored))
@@ -208,7 +210,10 @@ def main(argv: list[str] | None = None) -> None:
     traces: dict[str, tuple[Trace, tuple[int, int]]] = {}
     for name, agent, weights in args.run:
         trace = play(agent, weights, args.seed)
-        window = point_window(trace, args.points, args.first_point)
+        try:
+            window = point_window(trace, args.points, args.first_point)
+        except ValueError as e:
+            parser.error(f"{name}: {e}")
         traces[name] = (trace, window)
         print(json.dumps(summary(name, trace, window)))
     figure(traces, args.out)

@@ -58,6 +58,42 @@ def test_clairvoyant_probe_settings_are_the_tracks_envs(clairvoyant: Any) -> Non
         clairvoyant.check_setting(track)  # raises SystemExit on any difference
 
 
+#: The probe settings whose clairvoyant and no-training agents gave a track's references.
+REFERENCE_SETTINGS = {
+    "cartpole-sticky": "CartPole/sticky0.1-c2",
+    "lunarlander-wind-defer": "LunarLander/defer-wind10",
+    "pong-defer": "Pong/defer",
+}
+
+
+@pytest.mark.parametrize("track_name", sorted(REFERENCE_SETTINGS))
+def test_probe_envs_behind_a_tracks_references_are_the_tracks_env(track_name: str) -> None:
+    """The clairvoyant's env (a peeking base) and the reference agents' env have the
+    track's settings and cost, as gym.make builds the track's env."""
+    track = load_track(track_name)
+    if "Pong" in track.env_id:
+        pytest.importorskip("ale_py")
+    if "LunarLander" in track.env_id:
+        pytest.importorskip("Box2D")
+    probe = load_script("probe_tracks")
+    setting = next(s for s in probe.SETTINGS if s.key == REFERENCE_SETTINGS[track_name])
+    on_track = gym.make(track.env_id, **track.env_kwargs)
+    want = on_track.get_wrapper_attr("config")
+    for clairvoyant in (False, True):
+        env = probe.make_env(setting, clairvoyant=clairvoyant)
+        assert env.get_wrapper_attr("config") == want, (track_name, clairvoyant)
+        assert type(env.unwrapped) is type(on_track.unwrapped)
+        for name, value in track.env_kwargs.get("base_kwargs", {}).items():  # the base's own
+            assert getattr(env.unwrapped, name) == getattr(on_track.unwrapped, name) == value
+        if hasattr(on_track.unwrapped, "ale"):  # ALE's protocol: frame skip, sticky actions
+            for get, key in (("getInt", "frame_skip"), ("getFloat", "repeat_action_probability")):
+                assert getattr(env.unwrapped.ale, get)(key) == getattr(on_track.unwrapped.ale, get)(
+                    key
+                )
+            assert env.unwrapped._frameskip == on_track.unwrapped._frameskip
+    assert track.references, f"{track_name} has no references"
+
+
 @pytest.mark.parametrize("own_k", [False, True])
 def test_clairvoyant_plays_the_true_state_and_never_measures(clairvoyant: Any, own_k: bool) -> None:
     track = load_track("cartpole-sticky")
@@ -118,6 +154,13 @@ def test_pong_raster_records_one_console_state_per_env_step(raster: Any, interfa
         out, ref = env.step(action), reference.step(action)
         np.testing.assert_array_equal(out[0], ref[0])
         assert out[1:4] == ref[1:4]
+        # the state recorded last is the console's after this decision's last env step
+        ram = reference.unwrapped.ale.getRAM()
+        assert trace.paddle_y[-1] == float(ram[raster.PADDLE_Y]) - 40.0
+        if ram[raster.BALL_X] and ram[raster.BALL_Y]:
+            assert trace.ball_y[-1] == float(ram[raster.BALL_Y]) - 46.5
+        else:
+            assert np.isnan(trace.ball_y[-1])
     truth = env.get_wrapper_attr("ground_truth")
     assert len(trace.ball_y) == len(trace.paddle_y) == truth.env_steps > 60 - 1
     assert np.isfinite(trace.paddle_y).all() and len(set(trace.paddle_y)) > 1  # it moves
@@ -137,6 +180,8 @@ def test_pong_raster_summary_and_window() -> None:
     assert raster.point_window(trace, 1) == (0, 3) and raster.point_window(trace, 2) == (0, 5)
     assert raster.point_window(trace, 9) == (0, 5)  # fewer points played: up to the last
     assert raster.point_window(trace, 1, first=2) == (3, 5)
+    with pytest.raises(ValueError, match="--first-point 3: the game has 2 points"):
+        raster.point_window(trace, 1, first=3)
     assert raster.summary("x", trace, (3, 5))["points"] == [1]
     s = raster.summary("x", trace, (0, 5))
     assert (s["env_steps"], s["measurements"], s["points"]) == (5, 3, [-1, 1])
