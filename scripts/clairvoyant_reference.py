@@ -43,11 +43,9 @@ import probe_tracks  # noqa: E402
 
 from leaderboard.tracks import is_success, load_track  # noqa: E402
 
-#: Which probe setting each track was chosen from (its results sit under this key).
-TRACK_SETTINGS = {
-    "lunarlander-wind-defer": "LunarLander/defer-wind10",
-    "cartpole-sticky": "CartPole/sticky0.1-c2",
-}
+#: Which probe setting each track was chosen from (its results sit under this key): the
+#: proposed tracks, where trained agents' policies can play the true (vector) state.
+TRACK_SETTINGS = {track: key for track, key, _ in probe_tracks.PROPOSED}
 
 
 def trained_runs(track: str) -> list[dict[str, Any]]:

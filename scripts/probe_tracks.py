@@ -151,6 +151,12 @@ PROPOSED: tuple[tuple[str, str, str], ...] = (
     ),
 )
 
+#: The setting whose probes give each track file's ``references`` (``--write-references``).
+REFERENCE_SETTINGS: dict[str, str] = {
+    **{track: key for track, key, _ in PROPOSED},
+    "pong-defer": "Pong/defer",
+}
+
 
 # ---------------------------------------------------------------------------
 # Controllers and their models
@@ -493,15 +499,23 @@ def load(path: Path) -> dict[tuple[str, str], dict[str, Any]]:
     return out
 
 
+def best_no_training(
+    results: dict[tuple[str, str], dict[str, Any]], key: str
+) -> dict[str, Any] | None:
+    """The row of setting ``key``'s no-training agent with the best mean costed return."""
+    rows = [results[(key, a)] for a in REFERENCE_AGENTS if (key, a) in results]
+    return max(rows, key=lambda r: float(np.mean(r["costed"]))) if rows else None
+
+
 def normalization(
     results: dict[tuple[str, str], dict[str, Any]], key: str
 ) -> tuple[float | None, float | None]:
     """(lower, upper): the best no-training agent's and the clairvoyant's mean costed return."""
-    lows = [
-        float(np.mean(results[(key, a)]["costed"])) for a in REFERENCE_AGENTS if (key, a) in results
-    ]
-    up = results.get((key, "clairvoyant"))
-    return (max(lows) if lows else None, float(np.mean(up["costed"])) if up else None)
+    low, up = best_no_training(results, key), results.get((key, "clairvoyant"))
+    return (
+        float(np.mean(low["costed"])) if low else None,
+        float(np.mean(up["costed"])) if up else None,
+    )
 
 
 def sweep_table(results: dict[tuple[str, str], dict[str, Any]], task: str) -> None:
@@ -523,10 +537,8 @@ def sweep_table(results: dict[tuple[str, str], dict[str, Any]], task: str) -> No
             m = float(np.mean(row["costed"]))
             norm = (m - lower) / (upper - lower) if lower is not None and upper else math.nan
             cells.append(f"{100 * np.mean(row['success']):.0f}% / {m:.1f} ({norm:.2f})")
-        best = max(
-            (results[(setting.key, a)] for a in REFERENCE_AGENTS if (setting.key, a) in results),
-            key=lambda r: float(np.mean(r["costed"])),
-        )
+        best = best_no_training(results, setting.key)
+        assert best is not None, f"{setting.key}: no no-training agent probed"
         cells.append(f"{best['agent']} {float(np.mean(best['costed'])):.1f}")
         print(f"| {setting.label} | " + " | ".join(cells) + " |")
 
@@ -579,10 +591,9 @@ def track_references(
 ) -> dict[str, dict[str, Any]]:
     """A track file's ``references`` from setting ``key``'s probes: the best no-training
     agent (lower) and the clairvoyant (upper), with 95% CIs and how they were measured."""
-    refs = [results[(key, a)] for a in REFERENCE_AGENTS if (key, a) in results]
-    if not refs or (key, "clairvoyant") not in results:
+    best = best_no_training(results, key)
+    if best is None or (key, "clairvoyant") not in results:
         raise ValueError(f"setting {key!r} needs the reference agents and the clairvoyant")
-    best = max(refs, key=lambda r: float(np.mean(r["costed"])))
     clair = results[(key, "clairvoyant")]
     task = key.split("/")[0]
     first_line = (CONTROLLERS[task].__doc__ or "").strip().split("\n")[0].rstrip(".")
@@ -629,8 +640,8 @@ def proposed_tracks(results: dict[tuple[str, str], dict[str, Any]]) -> dict[str,
     tracks = []
     for name, key, description in PROPOSED:
         setting = next(s for s in SETTINGS if s.key == key)
-        lower_rows = [results[(key, a)] for a in REFERENCE_AGENTS]
-        best = max(lower_rows, key=lambda r: float(np.mean(r["costed"])))
+        best = best_no_training(results, key)
+        assert best is not None, f"{key}: no no-training agent probed"
         task = TASKS[setting.task]
         env_kwargs = {
             "cost": task.cost,
@@ -697,7 +708,8 @@ def main(argv: list[str] | None = None) -> int:
         action="append",
         default=[],
         help="store SETTING's best no-training agent and clairvoyant as TRACK's references "
-        "(leaderboard/tracks/TRACK.json; outside the track hash)",
+        "(leaderboard/tracks/TRACK.json; outside the track hash); the pairs are "
+        "REFERENCE_SETTINGS'",
     )
     args = parser.parse_args(argv)
     if args.episodes < 1:
@@ -738,7 +750,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nwrote {args.write_docs}")
     for pair in args.write_references:
         track, _, key = pair.partition("=")
-        path = write_references(results, track, key)
+        if REFERENCE_SETTINGS.get(track) != key:
+            pairs = sorted(f"{t}={k}" for t, k in REFERENCE_SETTINGS.items())
+            parser.error(f"--write-references must be one of {pairs}; got {pair!r}")
+        try:
+            path = write_references(results, track, key)
+        except ValueError as e:
+            parser.error(f"--write-references {pair}: {e} (run the probes first)")
         print(f"wrote the references of {key} into {path}")
     return 0
 

@@ -58,15 +58,7 @@ def test_clairvoyant_probe_settings_are_the_tracks_envs(clairvoyant: Any) -> Non
         clairvoyant.check_setting(track)  # raises SystemExit on any difference
 
 
-#: The probe settings whose clairvoyant and no-training agents gave a track's references.
-REFERENCE_SETTINGS = {
-    "cartpole-sticky": "CartPole/sticky0.1-c2",
-    "lunarlander-wind-defer": "LunarLander/defer-wind10",
-    "pong-defer": "Pong/defer",
-}
-
-
-@pytest.mark.parametrize("track_name", sorted(REFERENCE_SETTINGS))
+@pytest.mark.parametrize("track_name", sorted(load_script("probe_tracks").REFERENCE_SETTINGS))
 def test_probe_envs_behind_a_tracks_references_are_the_tracks_env(track_name: str) -> None:
     """The clairvoyant's env (a peeking base) and the reference agents' env have the
     track's settings and cost, as gym.make builds the track's env."""
@@ -76,7 +68,7 @@ def test_probe_envs_behind_a_tracks_references_are_the_tracks_env(track_name: st
     if "LunarLander" in track.env_id:
         pytest.importorskip("Box2D")
     probe = load_script("probe_tracks")
-    setting = next(s for s in probe.SETTINGS if s.key == REFERENCE_SETTINGS[track_name])
+    setting = next(s for s in probe.SETTINGS if s.key == probe.REFERENCE_SETTINGS[track_name])
     on_track = gym.make(track.env_id, **track.env_kwargs)
     want = on_track.get_wrapper_attr("config")
     for clairvoyant in (False, True):
@@ -215,3 +207,85 @@ def test_pong_clairvoyant_reads_the_ball_and_paddle_from_the_true_frame() -> Non
     assert compared > 100
     assert env.get_wrapper_attr("ground_truth").measurements == 0
     assert probe.agent_names("Pong") == ["clairvoyant", *probe.REFERENCE_AGENTS]
+
+
+def test_track_references_and_their_bad_input(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """--write-references: lower = the best no-training agent's mean, upper = the
+    clairvoyant's, with CIs and how; a pair that backs no track, or a setting without
+    probes, is refused naming the flag; the track file is written, nothing else."""
+    probe = load_script("probe_tracks")
+    key = "Pong/defer"
+    results = {
+        (key, "never"): {
+            "agent": "never",
+            "episodes": 3,
+            "seeds": [20000, 20002],
+            "costed": [-20.0, -19.0, -18.0],
+            "success": [False] * 3,
+            "extrinsic": [-21.0] * 3,
+            "env_steps": [900] * 3,
+            "measurements": [0] * 3,
+        },
+        (key, "always"): {
+            "agent": "always",
+            "episodes": 3,
+            "seeds": [20000, 20002],
+            "costed": [-21.0] * 3,
+            "success": [False] * 3,
+            "extrinsic": [-21.0] * 3,
+            "env_steps": [900] * 3,
+            "measurements": [900] * 3,
+        },
+    }
+    with pytest.raises(ValueError, match="needs the reference agents and the clairvoyant"):
+        probe.track_references(results, key)
+    results[(key, "clairvoyant")] = {
+        **results[(key, "always")],
+        "agent": "clairvoyant",
+        "costed": [-8.0, -9.0, -10.0],
+    }
+    refs = probe.track_references(results, key)
+    assert refs["lower"]["score"] == -19.0 and "never" in refs["lower"]["how"]
+    assert refs["upper"]["score"] == -9.0 and refs["upper"]["how"].startswith("clairvoyant")
+    assert refs["lower"]["ci"][0] <= -19.0 <= refs["lower"]["ci"][1]
+    # written into <ROOT>/leaderboard/tracks/<track>.json, the rest of the file kept
+    monkeypatch.setattr(probe, "ROOT", tmp_path)
+    (tmp_path / "leaderboard" / "tracks").mkdir(parents=True)
+    track_file = tmp_path / "leaderboard" / "tracks" / "pong-defer.json"
+    track_file.write_text(json.dumps({"name": "pong-defer", "references": {}}))
+    assert probe.write_references(results, "pong-defer", key) == track_file
+    assert json.loads(track_file.read_text()) == {"name": "pong-defer", "references": refs}
+    for bad, says in (
+        (["pong-defer"], "must be one of"),
+        (["pong-paper=Pong/paper"], "must be one of"),
+        (["pong-defer=Pong/paper"], "must be one of"),
+    ):
+        with pytest.raises(SystemExit):
+            probe.main(
+                [
+                    "--report",
+                    "--out",
+                    str(tmp_path / "none"),
+                    "--tasks",
+                    "Pong",
+                    "--write-references",
+                    *bad,
+                ]
+            )
+        err = capsys.readouterr().err
+        assert "--write-references" in err and says in err
+    with pytest.raises(SystemExit):  # no probes there yet
+        probe.main(
+            [
+                "--report",
+                "--out",
+                str(tmp_path / "none"),
+                "--tasks",
+                "Pong",
+                "--write-references",
+                "pong-defer=Pong/defer",
+            ]
+        )
+    assert "run the probes first" in capsys.readouterr().err
