@@ -15,7 +15,7 @@ from acnomdp_envs.actions import InvalidActionError, MacroActionCodec, MeasureAc
 from acnomdp_envs.config import ACNOMDPConfig
 from acnomdp_envs.defaults import TASKS, TaskDefaults
 from acnomdp_envs.observations import ObservationFormatter
-from acnomdp_envs.registration import make_acnomdp, register_envs
+from acnomdp_envs.registration import build_acnomdp, make_acnomdp, register_envs
 from acnomdp_envs.wrappers import ACNOMDPWrapper, MacroWrapper, MeasureWrapper
 
 __version__ = "0.1.0"
@@ -36,6 +36,7 @@ __all__ = [
     "RewardAccountant",
     "TaskDefaults",
     "__version__",
+    "build_acnomdp",
     "make_acnomdp",
     "register_envs",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Unpack
 
 import gymnasium as gym
@@ -49,16 +50,63 @@ def make_acnomdp(
         >>> env.action_space, env.spec.kwargs["interface"]
         (Discrete(6), 'macro')
     """
+    env = build_acnomdp(
+        task, interface, cost, render_mode=render_mode, base_kwargs=base_kwargs, **settings
+    )
+    env._registered_spec = True
+    return env
+
+
+def build_acnomdp(
+    task: str,
+    interface: str = "measure",
+    cost: float | None = None,
+    *,
+    render_mode: str | None = None,
+    base_kwargs: dict[str, Any] | None = None,
+    wrap_base: Callable[[gym.Env[Any, Any]], gym.Env[Any, Any]] | None = None,
+    **settings: Unpack[ACNOMDPSettings],
+) -> ACNOMDPWrapper:
+    """Build what :func:`make_acnomdp` builds, with an optional layer under the wrapper.
+
+    For tools that must see or record what the agent cannot (a reference that reads
+    the true state, a trace of the emulator's RAM): ``wrap_base`` receives the
+    unwrapped base env, configured exactly as ``gym.make`` configures it, and returns
+    the env the AC-NOMDP wrapper is put over. The result is not a registered env (its
+    ``spec`` is the base id's plus the wrapper, not an ``ACNOMDP-*`` id: a callable
+    cannot go into a spec); agents are evaluated on ``gym.make``'s env only.
+
+    Args:
+        task: The task name (``"CartPole"``, ``"Pong"``, ...).
+        interface: ``"measure"`` or ``"macro"``.
+        cost: The measurement cost; ``None`` takes the task's default.
+        render_mode: Passed to the base env.
+        base_kwargs: Overrides of the base env's keyword arguments.
+        wrap_base: Called once with the unwrapped base env; its return value is wrapped.
+        **settings: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> from acnomdp_envs import build_acnomdp
+        >>> seen = []
+        >>> env = build_acnomdp("CartPole", wrap_base=lambda base: seen.append(base) or base)
+        >>> type(seen[0]).__name__, env.unwrapped is seen[0], env.spec.id
+        ('CartPoleEnv', True, 'CartPole-v1')
+    """
     check_choice("interface", interface, INTERFACES)
     defaults, cost, resolved = resolve_task(task, cost, settings)
     kwargs = {**defaults.base_kwargs, **(base_kwargs or {})}
-    base = gym.make(
+    base: gym.Env[Any, Any] = gym.make(
         defaults.base_id, render_mode=render_mode, disable_env_checker=True, **kwargs
     ).unwrapped
+    if wrap_base is not None:
+        if not callable(wrap_base):
+            raise TypeError(f"wrap_base must be a callable taking the base env, got {wrap_base!r}")
+        base = wrap_base(base)
+        if not isinstance(base, gym.Env):
+            raise TypeError(f"wrap_base must return a gymnasium.Env, got {type(base).__name__}")
     wrapper_cls = MeasureWrapper if interface == "measure" else MacroWrapper
-    env = wrapper_cls(base, cost, **resolved)
-    env._registered_spec = True
-    return env
+    return wrapper_cls(base, cost, **resolved)
 
 
 def has_batched_implementation(task: TaskDefaults) -> bool:

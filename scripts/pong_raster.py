@@ -38,8 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import acnomdp_envs  # noqa: E402,F401  (registers the ids)
-from acnomdp_envs.defaults import resolve_task  # noqa: E402
-from acnomdp_envs.wrappers import MacroWrapper, MeasureWrapper  # noqa: E402
+from acnomdp_envs import build_acnomdp  # noqa: E402
 from leaderboard.protocol import build_agent, load_agent_class  # noqa: E402
 
 BALL_X, PADDLE_Y, BALL_Y = 49, 51, 54
@@ -61,24 +60,23 @@ class Trace:
 
 def pong_env(interface: str, ram_log: Trace) -> gym.Env[Any, Any]:
     """``ACNOMDP-Pong-v0``'s env (as ``gym.make`` builds it) with the RAM recorded per step."""
-    defaults, cost, resolved = resolve_task("Pong", None, {})
-    base: Any = gym.make(
-        defaults.base_id, disable_env_checker=True, **defaults.base_kwargs
-    ).unwrapped
-    step = base.step
 
-    def recording_step(action: Any) -> Any:
-        out = step(action)
-        ram = base.ale.getRAM()
-        ball_in_play = bool(ram[BALL_X]) and bool(ram[BALL_Y])
-        ram_log.ball_x.append(float(ram[BALL_X]) - 48.5 if ball_in_play else np.nan)
-        ram_log.ball_y.append(float(ram[BALL_Y]) - 46.5 if ball_in_play else np.nan)
-        ram_log.paddle_y.append(float(ram[PADDLE_Y]) - 40.0)
-        return out
+    def record_ram(base: Any) -> Any:
+        step = base.step
 
-    base.step = recording_step  # bound by the wrapper at construction: set it before
-    wrapper = MacroWrapper if interface == "macro" else MeasureWrapper
-    return wrapper(base, cost, **resolved)
+        def recording_step(action: Any) -> Any:
+            out = step(action)
+            ram = base.ale.getRAM()
+            ball_in_play = bool(ram[BALL_X]) and bool(ram[BALL_Y])
+            ram_log.ball_x.append(float(ram[BALL_X]) - 48.5 if ball_in_play else np.nan)
+            ram_log.ball_y.append(float(ram[BALL_Y]) - 46.5 if ball_in_play else np.nan)
+            ram_log.paddle_y.append(float(ram[PADDLE_Y]) - 40.0)
+            return out
+
+        base.step = recording_step  # the wrapper binds base.step when it is built
+        return base
+
+    return build_acnomdp("Pong", interface, wrap_base=record_ram)
 
 
 def play(agent_name: str, weights: str, seed: int) -> Trace:

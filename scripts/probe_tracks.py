@@ -49,8 +49,8 @@ import gymnasium as gym
 import numpy as np
 
 import acnomdp_envs
-from acnomdp_envs import MeasureWrapper
-from acnomdp_envs.defaults import TASKS, resolve_task
+from acnomdp_envs import build_acnomdp
+from acnomdp_envs.defaults import TASKS
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # baselines/ and leaderboard/ from a checkout
@@ -353,12 +353,9 @@ def make_env(setting: Setting, clairvoyant: bool = False) -> Any:
     if not clairvoyant:
         return gym.make(setting.env_id, **setting.env_kwargs)
     kwargs = dict(setting.env_kwargs)
-    base_overrides = kwargs.pop("base_kwargs", {})
-    # the task's defaults as gym.make applies them (and its extra's base envs registered)
-    task, cost, settings = resolve_task(setting.task, kwargs.pop("cost", None), kwargs)
-    base_kwargs = {**task.base_kwargs, **base_overrides}
-    base = gym.make(task.base_id, disable_env_checker=True, **base_kwargs).unwrapped
-    return MeasureWrapper(Peek(base), cost, **settings)
+    return build_acnomdp(
+        setting.task, "measure", kwargs.pop("cost", None), wrap_base=Peek, **kwargs
+    )
 
 
 # ---------------------------------------------------------------------------

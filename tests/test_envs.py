@@ -75,6 +75,47 @@ def test_seeded_rollouts_are_identical(env_id: str, interface: str) -> None:
 
 @pytest.mark.parametrize("interface", INTERFACES)
 @pytest.mark.parametrize("env_id", FULL_CHECK_IDS)
+def test_build_acnomdp_is_gym_make_with_a_layer_under_the_wrapper(
+    env_id: str, interface: str
+) -> None:
+    """``build_acnomdp`` (with a pass-through layer) plays exactly like ``gym.make``'s env.
+
+    The layer sees every base step the wrapper takes, and nothing else changes: the
+    tools that record or peek under the wrapper (scripts/) depend on it.
+    """
+    task = task_of(env_id).name
+    base_steps: list[int] = []
+
+    def counting(base: gym.Env[Any, Any]) -> gym.Env[Any, Any]:
+        step = base.step
+
+        def counted(action: Any) -> Any:
+            base_steps.append(1)
+            return step(action)
+
+        base.step = counted  # type: ignore[method-assign]
+        return base
+
+    kwargs = {"interface": interface, "stale": "random", "cost": 0.125}
+    built = acnomdp_envs.build_acnomdp(task, wrap_base=counting, **kwargs)
+    made = gym.make(env_id, **kwargs)
+    assert_same(_rollout(built, 5, 60), _rollout(made, 5, 60))
+    assert len(base_steps) >= 60  # every wrapper step takes >= 1 base step, through the layer
+    assert built.get_wrapper_attr("config") == made.get_wrapper_attr("config")
+
+
+def test_build_acnomdp_refuses_a_bad_wrap_base() -> None:
+    """``wrap_base`` must be a callable returning an env; the error names the parameter."""
+    with pytest.raises(TypeError, match="wrap_base must be a callable"):
+        acnomdp_envs.build_acnomdp("CartPole", wrap_base=3)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match=r"wrap_base must return a gymnasium\.Env, got NoneType"):
+        acnomdp_envs.build_acnomdp("CartPole", wrap_base=lambda base: None)  # type: ignore[arg-type,return-value]
+    with pytest.raises(ValueError, match="interface"):
+        acnomdp_envs.build_acnomdp("CartPole", interface="peek")
+
+
+@pytest.mark.parametrize("interface", INTERFACES)
+@pytest.mark.parametrize("env_id", FULL_CHECK_IDS)
 def test_pickle_round_trip(env_id: str, interface: str) -> None:
     """The env pickles; the copy resets and steps exactly like the original."""
     env = gym.make(env_id, interface=interface)
