@@ -174,9 +174,10 @@ def figure(traces: dict[str, tuple[Trace, tuple[int, int]]], path: Path) -> None
             fontsize=10,
             loc="left",
         )
-        ax.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=8, ncol=3, frameon=False)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper right", fontsize=8, ncol=3, frameon=False)
     axes[-1, 0].set_xlabel("env step of the game")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.25 / (3.4 * len(traces))))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
