@@ -73,8 +73,9 @@ def build_acnomdp(
     the true state, a trace of the emulator's RAM): ``wrap_base`` receives the
     unwrapped base env, configured exactly as ``gym.make`` configures it, and returns
     the env the AC-NOMDP wrapper is put over. The result is not a registered env (its
-    ``spec`` is the base id's plus the wrapper, not an ``ACNOMDP-*`` id: a callable
-    cannot go into a spec); agents are evaluated on ``gym.make``'s env only.
+    ``spec`` is the base id's with the layer's and the wrapper's entries, not an
+    ``ACNOMDP-*`` id: a callable cannot go into a spec); agents are evaluated on
+    ``gym.make``'s env only.
 
     Args:
         task: The task name (``"CartPole"``, ``"Pong"``, ...).
@@ -94,17 +95,19 @@ def build_acnomdp(
         ('CartPoleEnv', True, 'CartPole-v1')
     """
     check_choice("interface", interface, INTERFACES)
+    if wrap_base is not None and not callable(wrap_base):
+        raise TypeError(f"wrap_base must be a callable taking the base env, got {wrap_base!r}")
     defaults, cost, resolved = resolve_task(task, cost, settings)
     kwargs = {**defaults.base_kwargs, **(base_kwargs or {})}
     base: gym.Env[Any, Any] = gym.make(
         defaults.base_id, render_mode=render_mode, disable_env_checker=True, **kwargs
     ).unwrapped
     if wrap_base is not None:
-        if not callable(wrap_base):
-            raise TypeError(f"wrap_base must be a callable taking the base env, got {wrap_base!r}")
-        base = wrap_base(base)
-        if not isinstance(base, gym.Env):
-            raise TypeError(f"wrap_base must return a gymnasium.Env, got {type(base).__name__}")
+        layered = wrap_base(base)
+        if not isinstance(layered, gym.Env):
+            base.close()
+            raise TypeError(f"wrap_base must return a gymnasium.Env, got {type(layered).__name__}")
+        base = layered
     wrapper_cls = MeasureWrapper if interface == "measure" else MacroWrapper
     return wrapper_cls(base, cost, **resolved)
 

@@ -100,8 +100,20 @@ def test_build_acnomdp_is_gym_make_with_a_layer_under_the_wrapper(
     built = acnomdp_envs.build_acnomdp(task, wrap_base=counting, **kwargs)
     made = gym.make(env_id, **kwargs)
     assert_same(_rollout(built, 5, 60), _rollout(made, 5, 60))
-    assert len(base_steps) >= 60  # every wrapper step takes >= 1 base step, through the layer
     assert built.get_wrapper_attr("config") == made.get_wrapper_attr("config")
+    # the layer saw exactly the env steps the wrapper accounted for, episode by episode
+    # (counted inside the wrapper's step only: LunarLander's own reset calls its step)
+    accounted = seen = 0
+    built.reset(seed=6)
+    for _ in range(60):
+        before = len(base_steps)
+        *_, terminated, truncated, _ = built.step(built.action_space.sample())
+        seen += len(base_steps) - before
+        if terminated or truncated:
+            accounted += built.get_wrapper_attr("ground_truth").env_steps
+            built.reset()
+    accounted += built.get_wrapper_attr("ground_truth").env_steps
+    assert seen == accounted >= 60
 
 
 def test_build_acnomdp_refuses_a_bad_wrap_base() -> None:
