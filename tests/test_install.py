@@ -74,4 +74,29 @@ def test_wheel_runs_the_main_job_from_anywhere(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr[-2000:]
     assert "reproduced: 280/280 episodes identical" in done.stdout
     assert (work / "runs" / "leaderboard" / "reference" / "LEADERBOARD.md").is_file()
+    # every entry's weights are in the wheel, byte for byte those its published results
+    # were played with (the main job above plays only the default track's entries)
+    check = """
+import hashlib, json
+from leaderboard.evaluate import RESULTS_DIR, reference_entries, shipped_file
+checked = 0
+for e in reference_entries():
+    if not e.get("weights"):
+        continue
+    digest = hashlib.sha256(open(shipped_file(e["weights"]), "rb").read()).hexdigest()
+    for track in e["tracks"]:
+        header = json.loads((RESULTS_DIR / track / (e["entry"] + ".jsonl")).open().readline())
+        assert header["weights_sha256"] == digest, (e["entry"], track)
+        checked += 1
+print("weights checked:", checked)
+"""
+    weights = subprocess.run(
+        [str(venv / "bin" / "python"), "-c", check],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert weights.returncode == 0, weights.stderr[-2000:]
+    assert int(weights.stdout.split(":")[1]) >= 20, weights.stdout
     assert not any(Path(site).glob("leaderboard/results/*/*.lock"))
