@@ -257,35 +257,14 @@ def test_track_references_and_their_bad_input(
     track_file.write_text(json.dumps({"name": "pong-defer", "references": {}}))
     assert probe.write_references(results, "pong-defer", key) == track_file
     assert json.loads(track_file.read_text()) == {"name": "pong-defer", "references": refs}
-    for bad, says in (
-        (["pong-defer"], "must be one of"),
-        (["pong-paper=Pong/paper"], "must be one of"),
-        (["pong-defer=Pong/paper"], "must be one of"),
+    report = ["--report", "--out", str(tmp_path / "none"), "--tasks", "Pong"]
+    for pair, says in (
+        ("pong-defer", "must be one of"),
+        ("pong-paper=Pong/paper", "must be one of"),
+        ("pong-defer=Pong/paper", "must be one of"),
+        ("pong-defer=Pong/defer", "run the probes first"),  # no probes there yet
     ):
         with pytest.raises(SystemExit):
-            probe.main(
-                [
-                    "--report",
-                    "--out",
-                    str(tmp_path / "none"),
-                    "--tasks",
-                    "Pong",
-                    "--write-references",
-                    *bad,
-                ]
-            )
+            probe.main([*report, "--write-references", pair])
         err = capsys.readouterr().err
         assert "--write-references" in err and says in err
-    with pytest.raises(SystemExit):  # no probes there yet
-        probe.main(
-            [
-                "--report",
-                "--out",
-                str(tmp_path / "none"),
-                "--tasks",
-                "Pong",
-                "--write-references",
-                "pong-defer=Pong/defer",
-            ]
-        )
-    assert "run the probes first" in capsys.readouterr().err
