@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Unpack
+from typing import Any
 
 import gymnasium as gym
 
-from acnomdp_envs.config import INTERFACES, ACNOMDPSettings, check_choice
+from acnomdp_envs.config import INTERFACES, ACNOMDPSettings, Unpack, check_choice
 from acnomdp_envs.defaults import TASKS, TaskDefaults, resolve_task
 from acnomdp_envs.tabular.tasks import TABULAR_TASKS, register_base_envs
 from acnomdp_envs.wrappers import ACNOMDPWrapper, MacroWrapper, MeasureWrapper

@@ -14,11 +14,11 @@ layer's, in env steps, as for the single env.
 
 from __future__ import annotations
 
-from typing import Any, Unpack
+from typing import Any
 
 from gymnasium.vector import VectorEnv
 
-from acnomdp_envs.config import INTERFACES, ACNOMDPSettings, check_choice
+from acnomdp_envs.config import INTERFACES, ACNOMDPSettings, Unpack, check_choice
 from acnomdp_envs.defaults import TASKS, resolve_task
 from acnomdp_envs.registration import has_batched_implementation
 from acnomdp_envs.vector.wrapper import ACNOMDPVectorWrapper
