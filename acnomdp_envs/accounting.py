@@ -1,6 +1,7 @@
-"""Reward accounting: what an AC-NOMDP pays for one environment step, and the truth.
+"""Reward accounting: the payment rule applied step by step, and the episode's truth.
 
-The reward paid for one env step (a macro step pays the sum over its steps):
+The reward paid for one env step (a macro step pays the sum over its steps), as the
+payment rule (:class:`acnomdp_envs.rules.PaymentRule`) defines it:
 
 ======================================  =========================  ======================
 step                                    ``cost_model="bonus"``     ``cost_model="penalty"``
@@ -12,7 +13,7 @@ unmeasured, ``reveal``                  c + r_ext                  r_ext
 unmeasured, and it ends the episode     c + r_ext + deferred       r_ext + deferred
 ======================================  =========================  ======================
 
-The :class:`RewardAccountant` applies that table and keeps the env-side ground truth
+The :class:`RewardAccountant` applies that rule and keeps the env-side ground truth
 (true extrinsic return, withheld reward, per-step log) for an evaluation harness. None
 of the ground truth is part of what an agent receives.
 """
@@ -24,57 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from acnomdp_envs.codegen import compile_function
-from acnomdp_envs.config import COST_MODELS, REWARD_MODES, CostModel, RewardMode, check_choice
+from acnomdp_envs.config import CostModel, RewardMode, check_choice
 from acnomdp_envs.info import decision_info
-
-#: One env step of the payment table above, as statements: the only implementation of
-#: the table. :meth:`RewardAccountant.pay` is compiled from it and the single-env hot
-#: paths (:mod:`acnomdp_envs.decision`) inline it. In: ``acc`` (the accountant), ``r``
-#: (the float reward), ``measured``, ``done``, ``applied`` (the control), and the
-#: accountant's constants ``measured_intrinsic``, ``unmeasured_intrinsic``, ``mode``; out:
-#: ``paid``, ``intrinsic``, ``extrinsic`` and the accountant's updated counts and log.
-#: The reward mode is an int
-#: (0 withhold, 1 defer, 2 reveal): an int compare is the cheapest branch.
-PAY_SOURCE = """\
-acc.env_steps += 1
-acc.extrinsic_return += r
-if measured:
-    acc.measurements += 1
-    intrinsic = measured_intrinsic
-    if acc.deferred:
-        extrinsic = r + acc.deferred
-        acc.deferred = 0.0
-    else:
-        extrinsic = r
-else:
-    intrinsic = unmeasured_intrinsic
-    if done:
-        extrinsic = r + acc.deferred
-        acc.deferred = 0.0
-    elif mode == 0:
-        extrinsic = 0.0
-        acc.withheld += r
-    elif mode == 1:
-        extrinsic = 0.0
-        acc.deferred += r
-    else:
-        extrinsic = r
-paid = intrinsic + extrinsic
-acc.step_log.append((measured, r, paid, applied))
-"""
-
-_PAY_DOC = """Account one env step; return ``(paid, intrinsic_paid, extrinsic_paid)``.
-
-Args:
-    r_ext: The base env's (true) reward for the step.
-    measured: Whether the step's next state is measured.
-    done: Whether the step ended the episode (terminated or truncated).
-    control: The control the base env was given (for ``step_control``; ``None``
-        where the caller records no controls).
-
-Compiled from :data:`PAY_SOURCE`, the statements the single-env hot paths inline.
-"""
+from acnomdp_envs.rules.payment import COST_MODELS, REWARD_MODES, PaymentRule
 
 
 @dataclass(frozen=True)
@@ -181,16 +134,14 @@ class RewardAccountant:
         "deferred",
         "env_steps",
         "extrinsic_return",
-        "measured_intrinsic",
         "measurements",
-        "mode",
         "one_step",
         "reward_mode",
+        "rule",
         "step_log",
         "sticky_repeats",
         "terminated",
         "truncated",
-        "unmeasured_intrinsic",
         "withheld",
     )
 
@@ -201,20 +152,14 @@ class RewardAccountant:
         reward_mode: RewardMode,
         one_step: bool = True,
     ) -> None:
-        check_choice("cost_model", cost_model, COST_MODELS)
-        check_choice("reward_mode", reward_mode, REWARD_MODES)
+        check_choice("cost_model", cost_model, tuple(COST_MODELS))
+        check_choice("reward_mode", reward_mode, tuple(REWARD_MODES))
         self.cost = float(cost)
         self.cost_model = cost_model
         self.reward_mode = reward_mode
         self.one_step = one_step
-        bonus = cost_model == "bonus"
-        #: The intrinsic reward of an unmeasured and of a measured step (the table's
-        #: constants: ``c`` and 0 for bonus, 0 and ``-c`` for penalty).
-        self.unmeasured_intrinsic = self.cost if bonus else 0.0
-        self.measured_intrinsic = 0.0 if bonus else -self.cost
-        # 0 withhold, 1 defer, 2 reveal: an int compare is the cheapest branch.
-        #: The reward mode as :data:`PAY_SOURCE` branches on it.
-        self.mode = REWARD_MODES.index(reward_mode)
+        #: The payment table this accountant applies.
+        self.rule = PaymentRule(self.cost, cost_model, reward_mode)
         self.reset()
 
     def reset(self) -> None:
@@ -266,24 +211,35 @@ class RewardAccountant:
             self.env_steps,
         )
 
-    pay = compile_function(
-        "pay",
-        "self, r_ext: float, measured: bool, done: bool, control: Any = None",
-        "acc, r, applied, mode = self, r_ext, control, self.mode\n"
-        "measured_intrinsic = acc.measured_intrinsic\n"
-        "unmeasured_intrinsic = acc.unmeasured_intrinsic\n"
-        f"{PAY_SOURCE}return paid, intrinsic, extrinsic\n",
-        {"__name__": __name__, "Any": Any},
-        doc=_PAY_DOC,
-        qualname="RewardAccountant.pay",
-    )
+    def pay(
+        self, r_ext: float, measured: bool, done: bool, control: Any = None
+    ) -> tuple[float, float, float]:
+        """Account one env step; return ``(paid, intrinsic_paid, extrinsic_paid)``.
+
+        Args:
+            r_ext: The base env's (true) reward for the step.
+            measured: Whether the step's next state is measured.
+            done: Whether the step ended the episode (terminated or truncated).
+            control: The control the base env was given (for ``step_control``; ``None``
+                where the caller records no controls).
+        """
+        self.env_steps += 1
+        self.extrinsic_return += r_ext
+        if measured:
+            self.measurements += 1
+        intrinsic, extrinsic, self.deferred, withheld = self.rule.pay(
+            r_ext, measured, done, self.deferred
+        )
+        if withheld:
+            self.withheld += withheld
+        paid = intrinsic + extrinsic
+        self.step_log.append((measured, r_ext, paid, control))
+        return paid, intrinsic, extrinsic
 
     def snapshot(self) -> EpisodeGroundTruth:
         """The ground truth of the current episode, as an immutable record."""
         unmeasured = self.env_steps - self.measurements
-        intrinsic = (
-            self.cost * unmeasured if self.cost_model == "bonus" else -self.cost * self.measurements
-        )
+        intrinsic = self.rule.cost_model.intrinsic_total(self.measurements, unmeasured)
         extrinsic = self.extrinsic_return - self.withheld - self.deferred
         log = self.step_log
         return EpisodeGroundTruth(

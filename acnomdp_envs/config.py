@@ -22,21 +22,29 @@ from typing import Any, Literal, TypedDict, get_args
 
 import numpy as np
 
+from acnomdp_envs.rules.payment import COST_MODELS as COST_MODEL_RULES
+from acnomdp_envs.rules.payment import REWARD_MODES as REWARD_MODE_RULES
+from acnomdp_envs.rules.stale import STALE_FILLS as STALE_FILL_RULES
+
 if sys.version_info >= (3, 11):
     from typing import Unpack as Unpack
 else:  # pragma: no cover - typing_extensions comes with gymnasium
     from typing_extensions import Unpack as Unpack
 
-CostModel = Literal["bonus", "penalty"]
-RewardMode = Literal["withhold", "defer", "reveal"]
-StaleFill = Literal["last", "zeros", "random", "noisy"]
+#: A name in :data:`acnomdp_envs.rules.COST_MODELS` (``"bonus"``, ``"penalty"``).
+CostModel = str
+#: A name in :data:`acnomdp_envs.rules.REWARD_MODES` (``"withhold"``, ``"defer"``, ``"reveal"``).
+RewardMode = str
+#: A name in :data:`acnomdp_envs.rules.STALE_FILLS` (``"last"``, ``"zeros"``, ...).
+StaleFill = str
 ObsMode = Literal["array", "dict"]
 ActionEncoding = Literal["flat", "tuple"]
 Interface = Literal["measure", "macro"]
 
-COST_MODELS: tuple[str, ...] = get_args(CostModel)
-REWARD_MODES: tuple[str, ...] = get_args(RewardMode)
-STALE_FILLS: tuple[str, ...] = get_args(StaleFill)
+# The rules' registries are the allowed values: a new rule is found here by itself.
+COST_MODELS: tuple[str, ...] = tuple(COST_MODEL_RULES)
+REWARD_MODES: tuple[str, ...] = tuple(REWARD_MODE_RULES)
+STALE_FILLS: tuple[str, ...] = tuple(STALE_FILL_RULES)
 OBS_MODES: tuple[str, ...] = get_args(ObsMode)
 ACTION_ENCODINGS: tuple[str, ...] = get_args(ActionEncoding)
 INTERFACES: tuple[str, ...] = get_args(Interface)
@@ -148,17 +156,13 @@ class ACNOMDPConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cost", _check_real("cost", self.cost))
-        check_choice("cost_model", self.cost_model, COST_MODELS)
-        check_choice("reward_mode", self.reward_mode, REWARD_MODES)
-        check_choice("stale", self.stale, STALE_FILLS)
+        # The registries, read now: a rule registered after import is allowed too.
+        check_choice("cost_model", self.cost_model, tuple(COST_MODEL_RULES))
+        check_choice("reward_mode", self.reward_mode, tuple(REWARD_MODE_RULES))
+        check_choice("stale", self.stale, tuple(STALE_FILL_RULES))
         check_choice("obs_mode", self.obs_mode, OBS_MODES)
         check_choice("action_encoding", self.action_encoding, ACTION_ENCODINGS)
-        if self.cost_model == "penalty" and self.cost < 0:
-            raise ValueError(
-                f"cost must be >= 0 with cost_model='penalty' (a measured step pays "
-                f"r_ext - cost); got {self.cost!r}. Use cost_model='bonus' for a "
-                f"negative intrinsic reward."
-            )
+        COST_MODEL_RULES[self.cost_model].check(self.cost)
         noise_std = _check_real("noise_std", self.noise_std)
         if noise_std < 0:
             raise ValueError(f"noise_std must be >= 0; got {noise_std!r}")

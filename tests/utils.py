@@ -26,16 +26,18 @@ import numpy as np
 from hypothesis import HealthCheck, settings
 
 import acnomdp_envs  # noqa: F401  (registers the ids)
-from acnomdp_envs.config import CostModel, Interface, RewardMode, StaleFill
+from acnomdp_envs import rules
+from acnomdp_envs.config import Interface
 from acnomdp_envs.defaults import TASKS, TaskDefaults
 
 #: Every registered single-agent AC-NOMDP id.
 ALL_IDS: list[str] = sorted(i for i in gym.registry if i.startswith("ACNOMDP-"))
-#: The settings' allowed values, from the package's ``Literal`` types.
+#: The settings' allowed values: the interfaces' ``Literal`` type and the rules'
+#: registries (a rule added to a registry is tested without an edit here).
 INTERFACES: tuple[str, ...] = get_args(Interface)
-COST_MODELS: tuple[str, ...] = get_args(CostModel)
-REWARD_MODES: tuple[str, ...] = get_args(RewardMode)
-STALE_FILLS: tuple[str, ...] = get_args(StaleFill)
+COST_MODELS: tuple[str, ...] = tuple(rules.COST_MODELS)
+REWARD_MODES: tuple[str, ...] = tuple(rules.REWARD_MODES)
+STALE_FILLS: tuple[str, ...] = tuple(rules.STALE_FILLS)
 
 
 def load_script(name: str) -> ModuleType:

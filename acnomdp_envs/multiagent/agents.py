@@ -28,8 +28,8 @@ from acnomdp_envs.config import (
     check_choice,
     check_probability,
 )
-from acnomdp_envs.decision import Decision
 from acnomdp_envs.info import BASE_INFO, reset_info
+from acnomdp_envs.layer import AgentLayer
 from acnomdp_envs.multiagent.errors import UnknownAgentError
 from acnomdp_envs.seeding import agent_rng
 
@@ -149,17 +149,16 @@ def copy_observation(obs: Any) -> Any:
     return copy.deepcopy(obs)
 
 
-class AgentSlot(Decision):
+class AgentSlot:
     """One agent's AC-NOMDP layer inside a multi-agent wrapper.
 
-    The core :class:`~acnomdp_envs.decision.Decision` (config, accountant, observation
-    formatter, codec and the open decision: the control being applied, its measure bit
-    or repeat count ``k``, the env steps taken and the rewards paid so far) plus what a
-    multi-agent env adds: the agent's name in errors, its RNG stream, the observation
-    last delivered, the AEC bookkeeping and ``info["needs_action"]`` (macro). The
-    wrappers call :meth:`reset`, :meth:`decide`, :meth:`pay` and :meth:`close`; the
-    semantics of one agent are exactly those of :class:`~acnomdp_envs.MeasureWrapper` /
-    :class:`~acnomdp_envs.MacroWrapper`.
+    Holds the agent's :class:`~acnomdp_envs.layer.AgentLayer` (config, accountant,
+    observation formatter, codec, measurement rule and the open decision) and adds what
+    a multi-agent env needs: the agent's name in errors, its RNG stream, the
+    observation last delivered, the AEC bookkeeping and ``info["needs_action"]``
+    (macro). The wrappers call :meth:`reset`, :meth:`decide`, :meth:`pay` and
+    :meth:`close`; the semantics of one agent are exactly those of
+    :class:`~acnomdp_envs.MeasureWrapper` / :class:`~acnomdp_envs.MacroWrapper`.
 
     Args:
         agent: The agent's name (used in error messages).
@@ -183,18 +182,6 @@ class AgentSlot(Decision):
         (array([1., 0.], dtype=float32), 0.5, False)
     """
 
-    __slots__ = (
-        "action_space",
-        "agent",
-        "index",
-        "obs",
-        "observation_space",
-        "pending",
-        "pre_first",
-        "pre_reward",
-        "stale",
-    )
-
     def __init__(
         self,
         agent: str,
@@ -205,26 +192,51 @@ class AgentSlot(Decision):
         action_space: spaces.Space[Any],
     ) -> None:
         try:
-            super().__init__(config, interface, observation_space, action_space)
+            self.layer = AgentLayer(config, interface, observation_space, action_space)
         except ValueError as e:
             raise ValueError(f"agent {agent!r}: {e}") from None
         self.agent = agent
         self.index = index
+        self.config = config
+        self.macro = self.layer.macro
         #: The spaces the agent sees (cached: ``observation_space(agent)`` is this object).
-        self.observation_space = self.fmt.observation_space
-        self.action_space = self.codec.space
+        self.observation_space = self.layer.formatter.observation_space
+        self.action_space = self.layer.codec.space
         self.pending = 0.0  # AEC: base reward since the last env step of this agent
         self.pre_first = False  # AEC: no decision yet this episode
         self.pre_reward = 0.0  # AEC: reward received before the first decision
         self.obs: Any = None  # the observation last delivered
         self.stale = False  # whether the agent's current observation is stale
 
+    # ------------------------------------------------------- the open decision
+    @property
+    def control(self) -> Any:
+        """The control of the open decision (``None`` between decisions)."""
+        return self.layer.control
+
+    @property
+    def measure(self) -> bool:
+        """The open decision's measure bit (measure interface)."""
+        return self.layer.measure
+
+    @property
+    def done(self) -> bool:
+        """Whether the agent's episode has ended."""
+        return self.layer.done
+
+    @property
+    def open_unmeasured(self) -> bool:
+        """Whether the env step the decision is now in will end unmeasured (if not done)."""
+        return self.layer.open_unmeasured
+
+    def finish(self, terminated: bool, truncated: bool) -> None:
+        """Record that the agent's episode ended (its ground truth's two flags)."""
+        self.layer.finish(terminated, truncated)
+
     # ---------------------------------------------------------------- episode
-    def reset(  # type: ignore[override]
-        self, seed: int | None, obs: Any, base_info: Any
-    ) -> tuple[Any, dict[str, Any]]:
+    def reset(self, seed: int | None, obs: Any, base_info: Any) -> tuple[Any, dict[str, Any]]:
         """Start an episode; return the measured, free reset observation and its info."""
-        Decision.reset(self, None if seed is None else agent_rng(seed, self.index), obs)
+        self.layer.reset(None if seed is None else agent_rng(seed, self.index), obs)
         self.pending = self.pre_reward = 0.0
         self.stale = False
         return self.first_turn(obs, base_info)
@@ -234,7 +246,7 @@ class AgentSlot(Decision):
 
         The reset observation; an AEC agent gets it again, fresh, at its first turn.
         """
-        self.obs = self.fmt.fresh(obs)
+        self.obs = self.layer.formatter.fresh(obs)
         info = reset_info(base_info)
         if self.macro:
             del info[BASE_INFO]
@@ -252,7 +264,7 @@ class AgentSlot(Decision):
         ``costed_return``. Until that step is logged (or if the agent's episode ends
         before its first decision) the log holds it as one entry of its own, measured.
         """
-        truth = self.acc.snapshot()
+        truth = self.layer.accountant.snapshot()
         pre = self.pre_reward
         if not pre:
             return truth
@@ -276,28 +288,26 @@ class AgentSlot(Decision):
     def decide(self, action: Any) -> Any:
         """Open a decision: decode and validate ``action``; return the base control."""
         try:
-            return Decision.decide(self, action)
+            return self.layer.decide(action)
         except InvalidActionError as e:
             raise InvalidActionError(f"agent {self.agent!r}: {e}") from None
 
     def validate(self, action: Any) -> None:
         """Raise :class:`InvalidActionError` unless ``action`` is in the action space."""
         try:
-            self.codec.decode(action)
+            self.layer.codec.decode(action)
         except InvalidActionError as e:
             raise InvalidActionError(f"agent {self.agent!r}: {e}") from None
 
-    def pay(  # type: ignore[override]
-        self, r_ext: float, terminated: bool = False, truncated: bool = False
-    ) -> bool:
+    def pay(self, r_ext: float, terminated: bool = False, truncated: bool = False) -> bool:
         """Account one env step of the open decision; return whether the decision closes.
 
         ``terminated`` / ``truncated``: the step ended the agent's episode (recorded in
         its ground truth, as the single-agent wrappers do).
         """
-        if not self.measures(terminated or truncated):
+        if not self.layer.measures(terminated or truncated):
             self.stale = True  # the state this step ends in is one the agent does not see
-        return Decision.pay(self, r_ext, terminated, truncated)
+        return self.layer.pay(r_ext, terminated, truncated)
 
     def close(self, obs: Any, base_info: Any) -> tuple[Any, float, dict[str, Any]]:
         """Close the decision: the observation, the reward paid and the info the agent gets.
@@ -306,12 +316,12 @@ class AgentSlot(Decision):
         the decision's last step was measured (pass ``None`` otherwise). A macro agent
         whose episode has ended gets ``info["needs_action"] is False``.
         """
-        out, paid, info = Decision.close(self, obs, base_info)
+        out, paid, info = self.layer.close(obs, base_info)
         self.obs = out
-        self.stale = not (self.macro or self.measure)
+        self.stale = not (self.macro or self.layer.measure)
         if self.macro:
             base = info.pop(BASE_INFO)
-            info[NEEDS_ACTION] = not self.done
+            info[NEEDS_ACTION] = not self.layer.done
             info[BASE_INFO] = base
         return out, paid, info
 
@@ -321,7 +331,7 @@ class AgentSlot(Decision):
         The current state is unmeasured for it: the stale fill, flag off; reward 0.
         """
         self.stale = True
-        obs = self.fmt.stale(self.taken)
-        info = self.acc.step_info(False, 0.0, 0.0, 0)
+        obs = self.layer.formatter.stale(self.layer.taken)
+        info = self.layer.accountant.step_info(False, 0.0, 0.0, 0)
         info[NEEDS_ACTION] = False
         return obs, info

@@ -104,7 +104,7 @@ def solve_env(
     if key not in _CACHE:
         mdp, cfg = solver_config(env_id, horizon, discount, **env_kwargs)
         sol = solve_measure(mdp, cfg) if interface == "measure" else solve_macro(mdp, cfg)
-        _CACHE[key] = SolvedEnv(mdp, cfg, sol, cfg.reward_mode == "reveal")
+        _CACHE[key] = SolvedEnv(mdp, cfg, sol, cfg.unmeasured_rule.reveals)
     return _CACHE[key]
 
 

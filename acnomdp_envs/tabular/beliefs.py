@@ -96,16 +96,22 @@ def build_tree(mdp: TabularMDP, cfg: SolverConfig, depth: int) -> BeliefTree:
         (4, [0.5, 0.5])
     """
     S, A = mdp.n_states, mdp.n_actions
-    if cfg.reward_mode == "reveal":
+    mode = cfg.unmeasured_rule
+    if mode.reveals and mode.holds:
+        raise ValueError(
+            f"reward_mode={cfg.reward_mode!r} both pays and holds part of an unmeasured "
+            f"step's reward; the exact solver supports modes that do one or the other"
+        )
+    if mode.reveals:  # the reward paid shows which class of outcome happened
         classes, tables = mdp.alive_by_reward()
         if len(classes) == 0:
             classes, tables = np.array([np.nan]), mdp.alive[None]
     else:
         classes, tables = np.array([np.nan]), mdp.alive[None]
     C = len(classes)
-    defer = cfg.reward_mode == "defer"
+    defer = mode.holds
     tab = mdp.reward_tables()
-    rpos, rneg = tab["rpos_alive"], tab["rneg_alive"]
+    rpos, rneg = mode.held_share * tab["rpos_alive"], mode.held_share * tab["rneg_alive"]
 
     bels = [np.eye(S)]
     dposs = [np.zeros((S, S))]

@@ -6,13 +6,9 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from acnomdp_envs.config import (
-    COST_MODELS,
-    REWARD_MODES,
-    CostModel,
-    RewardMode,
-    check_choice,
-)
+from acnomdp_envs.config import CostModel, RewardMode, check_choice
+from acnomdp_envs.rules.payment import COST_MODELS, REWARD_MODES, PaymentRule
+from acnomdp_envs.rules.payment import RewardMode as RewardModeRule
 
 
 def _check_int(name: str, value: Any, low: int, allowed: str) -> int:
@@ -63,10 +59,9 @@ class SolverConfig:
         if not math.isfinite(float(self.cost)):
             raise ValueError(f"cost must be a finite real number; got {self.cost!r}")
         object.__setattr__(self, "cost", float(self.cost))
-        check_choice("cost_model", self.cost_model, COST_MODELS)
-        check_choice("reward_mode", self.reward_mode, REWARD_MODES)
-        if self.cost_model == "penalty" and self.cost < 0:
-            raise ValueError(f"cost must be >= 0 with cost_model='penalty'; got {self.cost!r}")
+        check_choice("cost_model", self.cost_model, tuple(COST_MODELS))
+        check_choice("reward_mode", self.reward_mode, tuple(REWARD_MODES))
+        COST_MODELS[self.cost_model].check(self.cost)
         d = self.discount
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0.0 < float(d) <= 1.0:
             raise ValueError(f"discount must be a number in (0, 1]; got {d!r}")
@@ -85,14 +80,24 @@ class SolverConfig:
             raise ValueError(f"tol must be in (0, 1); got {self.tol!r}")
 
     @property
+    def payment(self) -> PaymentRule:
+        """The payment rule the solver's matrices apply (:mod:`acnomdp_envs.rules`)."""
+        return PaymentRule(self.cost, self.cost_model, self.reward_mode)
+
+    @property
+    def unmeasured_rule(self) -> RewardModeRule:
+        """The reward mode's rule: how an unmeasured step's reward is split."""
+        return self.payment.reward_mode
+
+    @property
     def bonus(self) -> float:
-        """``c`` if an unmeasured step pays the intrinsic reward, else 0."""
-        return self.cost if self.cost_model == "bonus" else 0.0
+        """The intrinsic reward of an unmeasured step (the cost model's matrix form)."""
+        return self.payment.cost_model.bonus
 
     @property
     def penalty(self) -> float:
-        """``c`` if a measured step is charged, else 0."""
-        return self.cost if self.cost_model == "penalty" else 0.0
+        """The charge of a measured step (the cost model's matrix form)."""
+        return self.payment.cost_model.penalty
 
     def with_changes(self, **changes: Any) -> SolverConfig:
         """A copy with some fields replaced (validated again)."""

@@ -61,15 +61,16 @@ def _evaluate_measure(
     alive = mdp.alive
     bel = tree.bel
     mass = bel.sum(axis=1)
-    defer = cfg.reward_mode == "defer"
+    mode = cfg.unmeasured_rule  # the payment rule's shares of an unmeasured step's reward
+    defer = mode.holds
     dtot = tree.dpos + tree.dneg if defer else None
     held = dtot.sum(axis=1) if dtot is not None else np.zeros(N)
     pay_meas = bel @ tab["r_all"] + (held - cfg.penalty * mass)[:, None]
     pay_blind = cfg.bonus * mass[:, None] + bel @ tab["r_end"]
     if dtot is not None:
         pay_blind = pay_blind + dtot @ tab["end"]
-    if cfg.reward_mode == "reveal":
-        pay_blind = pay_blind + bel @ tab["r_alive"]
+    if mode.reveals:
+        pay_blind = pay_blind + mode.paid_share * (bel @ tab["r_alive"])
     pay_last = (cfg.bonus * mass + held)[:, None] + bel @ tab["r_all"]
     goal = bel @ tab["goal"]
     T = _horizon(cfg)

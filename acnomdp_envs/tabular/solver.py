@@ -123,7 +123,8 @@ def solve_measure(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower") ->
     alive = mdp.alive
     bel = tree.bel
     mass = bel.sum(axis=1)
-    defer = cfg.reward_mode == "defer"
+    mode = cfg.unmeasured_rule  # the payment rule's shares of an unmeasured step's reward
+    defer = mode.holds
     dtot = tree.dpos + tree.dneg if defer else None
     held = dtot.sum(axis=1) if dtot is not None else np.zeros(N)
     # Immediate payments (N, A): measured; unmeasured; unmeasured on the last step.
@@ -131,8 +132,8 @@ def solve_measure(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower") ->
     pay_blind = cfg.bonus * mass[:, None] + bel @ tab["r_end"]
     if dtot is not None:  # the held reward is paid when the episode ends
         pay_blind = pay_blind + dtot @ tab["end"]
-    if cfg.reward_mode == "reveal":
-        pay_blind = pay_blind + bel @ tab["r_alive"]
+    if mode.reveals:
+        pay_blind = pay_blind + mode.paid_share * (bel @ tab["r_alive"])
     pay_blind_last = (cfg.bonus * mass + held)[:, None] + bel @ tab["r_all"]
     capped = tree.depth == H
     # The upper bound's free reveal: the reward held after the step, positive / negative.
@@ -140,8 +141,9 @@ def solve_measure(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower") ->
     held_pos = np.zeros((N, A))
     held_neg = np.zeros((N, A))
     if defer:
-        held_pos = tree.dpos @ alive_mass + bel @ tab["rpos_alive"].sum(axis=2).T
-        held_neg = tree.dneg @ alive_mass + bel @ tab["rneg_alive"].sum(axis=2).T
+        share = mode.held_share
+        held_pos = tree.dpos @ alive_mass + share * (bel @ tab["rpos_alive"].sum(axis=2).T)
+        held_neg = tree.dneg @ alive_mass + share * (bel @ tab["rneg_alive"].sum(axis=2).T)
     child = tree.child
     T = _steps(cfg)
     stationary = cfg.time_limit is None
@@ -217,7 +219,8 @@ def _macro_tables(mdp: TabularMDP, cfg: SolverConfig) -> tuple[np.ndarray, np.nd
     tab = mdp.reward_tables()
     alive = mdp.alive
     alive_mass = 1.0 - tab["end"]
-    defer = cfg.reward_mode == "defer"
+    mode = cfg.unmeasured_rule  # the payment rule's shares of an unmeasured step's reward
+    defer = mode.holds
     reach = np.zeros((K + 1, A, S, S))
     reach[0] = np.eye(S)
     held = np.zeros((A, S, S))  # E[held reward * 1{s_i = s'}] per start state
@@ -236,12 +239,13 @@ def _macro_tables(mdp: TabularMDP, cfg: SolverConfig) -> tuple[np.ndarray, np.nd
                 + d @ tab["end"][:, a]
                 - cfg.penalty * (b @ tab["end"][:, a])
             )
-            if cfg.reward_mode == "reveal":
-                blind = blind + b @ tab["r_alive"][:, a]
+            if mode.reveals:
+                blind = blind + mode.paid_share * (b @ tab["r_alive"][:, a])
             blind_sum[:, a] += g**i * blind
             reach[i + 1, a] = b @ alive[a]
             if defer:
-                held[a] = d @ alive[a] + b @ tab["rpos_alive"][a] + b @ tab["rneg_alive"][a]
+                new = b @ tab["rpos_alive"][a] + b @ tab["rneg_alive"][a]
+                held[a] = d @ alive[a] + mode.held_share * new
     return pay, reach
 
 
@@ -318,6 +322,7 @@ def clairvoyant_value(mdp: TabularMDP, cfg: SolverConfig, interface: str = "meas
     S, g = mdp.n_states, cfg.discount
     tab = mdp.reward_tables()
     alive = mdp.alive
+    mode = cfg.unmeasured_rule  # the payment rule's shares of an unmeasured step's reward
     T = _steps(cfg)
     stationary = cfg.time_limit is None
     pay_meas = tab["r_all"] - cfg.penalty
@@ -336,11 +341,11 @@ def clairvoyant_value(mdp: TabularMDP, cfg: SolverConfig, interface: str = "meas
         else:
             cont = g * np.einsum("ast,t->sa", alive, v)
             blind = pay_blind
-            if cfg.reward_mode == "reveal":
-                blind = blind + tab["r_alive"]
-            elif cfg.reward_mode == "defer":
+            if mode.reveals:
+                blind = blind + mode.paid_share * tab["r_alive"]
+            if mode.holds:
                 late = 1.0 if g == 1.0 else (0.0 if stationary else g ** (T - 1 - t))
-                blind = blind + g * rpos + late * rneg
+                blind = blind + mode.held_share * (g * rpos + late * rneg)
             v_new = np.maximum(pay_meas + cont, blind + cont).max(axis=1)
         done = stationary and _converged(cfg, v_new, v)
         v = v_new

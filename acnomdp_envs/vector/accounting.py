@@ -1,9 +1,10 @@
 """Batched reward accounting: the core payment table over a batch of sub-envs.
 
 :class:`BatchAccountant` pays one env step of every (or every active) sub-env with a
-handful of numpy operations. It applies the table of :mod:`acnomdp_envs.accounting`
-written in array form; ``tests/test_vector.py`` checks it equal to the core
-:class:`~acnomdp_envs.accounting.RewardAccountant` on random sequences (Hypothesis).
+handful of numpy operations: the batched form of the payment rule
+(:meth:`acnomdp_envs.rules.PaymentRule.pay_batch`); ``tests/test_vector.py`` checks it
+equal to the core :class:`~acnomdp_envs.accounting.RewardAccountant` on random
+sequences (Hypothesis).
 
 The env-side ground truth is *not* a second implementation: the accountant keeps only
 a compact per-step log (measured bits and true rewards, by reference, one row per vector
@@ -20,7 +21,8 @@ import numpy as np
 import numpy.typing as npt
 
 from acnomdp_envs.accounting import EpisodeGroundTruth, RewardAccountant
-from acnomdp_envs.config import COST_MODELS, REWARD_MODES, CostModel, RewardMode, check_choice
+from acnomdp_envs.config import CostModel, RewardMode, check_choice
+from acnomdp_envs.rules.payment import COST_MODELS, REWARD_MODES, PaymentRule
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -66,18 +68,15 @@ class BatchAccountant:
         reward_mode: RewardMode,
         one_step: bool = True,
     ) -> None:
-        check_choice("cost_model", cost_model, COST_MODELS)
-        check_choice("reward_mode", reward_mode, REWARD_MODES)
+        check_choice("cost_model", cost_model, tuple(COST_MODELS))
+        check_choice("reward_mode", reward_mode, tuple(REWARD_MODES))
         self.num_envs = int(num_envs)
         self.cost = float(cost)
         self.cost_model: CostModel = cost_model
         self.reward_mode: RewardMode = reward_mode
         self.one_step = one_step
-        bonus = cost_model == "bonus"
-        # The same two constants the core accountant pays.
-        self._unmeasured_intrinsic = self.cost if bonus else 0.0
-        self._measured_intrinsic = 0.0 if bonus else -self.cost
-        self._mode = REWARD_MODES.index(reward_mode)  # 0 withhold, 1 defer, 2 reveal
+        #: The payment table this accountant applies, in its batched form.
+        self.rule = PaymentRule(self.cost, cost_model, reward_mode)
         n = self.num_envs
         self.deferred: FloatArray = np.zeros(n)
         # One int64 array for every per-episode count, so a reset zeroes them in one
@@ -134,27 +133,13 @@ class BatchAccountant:
         """
         if active is None:
             self.env_steps += 1
-            unmeasured_intrinsic: Any = self._unmeasured_intrinsic
         else:
             self.env_steps += active
-            unmeasured_intrinsic = np.where(active, self._unmeasured_intrinsic, 0.0)
             r = np.where(active, r, 0.0)
         self.measurements += measured
-        intrinsic = np.where(measured, self._measured_intrinsic, unmeasured_intrinsic)
-        mode = self._mode
-        if mode == 0:  # withhold: paid when measured or at the episode's end
-            extrinsic = np.where(measured | done, r, 0.0)
-        elif mode == 2:  # reveal: always paid (nothing is ever deferred)
-            extrinsic = r.copy()
-        else:  # defer: held until the next measured step or the episode's end
-            pay_now = measured | done
-            extrinsic = np.where(pay_now, r + self.deferred, 0.0)
-            held = (
-                self.deferred + r
-                if active is None
-                else np.where(active, self.deferred + r, self.deferred)
-            )
-            self.deferred = np.where(pay_now, 0.0, held)
+        intrinsic, extrinsic, self.deferred = self.rule.pay_batch(
+            r, measured, done, self.deferred, active
+        )
         self._log_measured.append(measured.copy())
         self._log_reward.append(r)
         self._log_active.append(None if active is None else active.copy())
@@ -188,7 +173,7 @@ class BatchAccountant:
         fresh[3, 0] = self._base + len(self._log_measured) + before_reset_step
         fresh[:2, 0] = -1 if before_reset_step else 0
         np.copyto(self._counts, fresh, where=rows)
-        if self._mode == 1:
+        if self.rule.reward_mode.holds:
             np.copyto(self.deferred, 0.0, where=rows)
         if len(self._log_measured) >= self._trim_at:
             self._trim()

@@ -8,16 +8,14 @@ holding each sub-env's last measured observation. Measured rows are written into
 (by the base env's ``observe`` or from its observation batch); unmeasured rows are never
 touched, so an unmeasured step copies no observation. Each step returns a new array.
 
-``"random"`` and ``"noisy"`` draw from one generator per sub-env, exactly as the single
-env does (same seeds, same order of draws), so every sub-env's fill equals a single
-env's: ``"noisy"`` through a :class:`~acnomdp_envs.streams.StreamPool`,
-``"random"`` with one space sampler per sub-env (a loop over the unmeasured rows: the
-slowest fill).
+The unmeasured rows are filled by the batched form of the stale fill
+(:meth:`acnomdp_envs.rules.StaleFill.fill_batch`): ``"random"`` and ``"noisy"`` draw from
+one generator per sub-env, exactly as the single env does (same seeds, same order of
+draws), so every sub-env's fill equals a single env's.
 """
 
 from __future__ import annotations
 
-import copy
 import math
 from typing import Any
 
@@ -27,13 +25,8 @@ from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
 from acnomdp_envs.config import ObsMode, StaleFill
-from acnomdp_envs.observations import (
-    MAX_STALE_STEPS,
-    ObservationFormatter,
-    flag_on_value,
-    nearest_to_zero,
-    noisy_fill,
-)
+from acnomdp_envs.observations import MAX_STALE_STEPS, ObservationFormatter, flag_on_value
+from acnomdp_envs.rules.stale import STALE_FILLS
 
 BoolArray = npt.NDArray[np.bool_]
 _ARRAY_SPACES = (spaces.Box, spaces.Discrete, spaces.MultiBinary, spaces.MultiDiscrete)
@@ -109,34 +102,18 @@ class BatchObservationFormatter:
             self.last = np.zeros((n, *shape), dtype)
         self._row_shape = (n,) + (1,) * len(shape)  # a (num_envs,) mask against `last`
         self._small_rows = math.prod(shape) <= 64
-        self._zeros = nearest_to_zero(base_space) if stale == "zeros" else None
-        self._samplers: list[spaces.Space[Any]] = [base_space] * n
-        self._rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
-        self._noise: Any = None
-        if stale == "noisy":
-            from acnomdp_envs.streams import StreamPool
-
-            size = max(1, math.prod(shape))
-            std = self.noise_std
-            self._noise = StreamPool(
-                lambda rng, b: rng.normal(0.0, std, (b, *shape)), block=min(64, 2**16 // size)
-            )
-            self._noise.reset(self._rngs)
+        #: The fill rule (:mod:`acnomdp_envs.rules.stale`), its batched form.
+        self.fill = STALE_FILLS[stale](base_space, noise_std, num_envs=n)
 
     # ------------------------------------------------------------ episodes
     def set_rng(self, i: int, rng: np.random.Generator) -> None:
         """Sub-env ``i`` draws its fills from ``rng`` from now on (a seeded reset)."""
-        self._rngs[i] = rng
-        if self._noise is not None:
-            self._noise.replace(i, rng)
+        self.fill.set_rng(i, rng)
 
     def start_episodes(self, rows: BoolArray) -> None:
         """Start episodes for the sub-envs ``rows`` (what the core does on ``reset``)."""
-        if self.stale_fill == "random":
-            for i in np.flatnonzero(rows).tolist():
-                sampler = copy.deepcopy(self.base_space)
-                sampler.seed(int(self._rngs[i].integers(2**63 - 1)))
-                self._samplers[i] = sampler
+        for i in np.flatnonzero(rows).tolist():
+            self.fill.start_episode(i)
 
     # ------------------------------------------------------------ building
     def write(self, obs: npt.NDArray[Any], rows: BoolArray) -> None:
@@ -147,38 +124,14 @@ class BatchObservationFormatter:
             idx = rows.nonzero()[0]
             self.last[idx] = obs[idx]
 
-    def _fill(self, measured: BoolArray) -> npt.NDArray[Any]:
-        """The base part of the batch: last measurements, stale rows filled."""
-        fill = self.stale_fill
-        if fill == "last":
-            return self.last.copy()
-        if fill == "zeros":
-            assert self._zeros is not None
-            return np.where(measured.reshape(self._row_shape), self.last, self._zeros)
-        out = self.last.copy()
-        unmeasured = ~measured
-        stale = unmeasured.nonzero()[0]
-        if len(stale) == 0:
-            return out
-        if fill == "random":
-            for i in stale.tolist():
-                out[i] = self._samplers[i].sample()
-            return out
-        # noisy: last measured plus Gaussian noise, kept inside the space (as the core)
-        space = self.base_space
-        assert isinstance(space, spaces.Box) and self._noise is not None
-        noise = self._noise.take_distinct(stale, unmeasured)
-        out[stale] = noisy_fill(self.last[stale], noise, space)
-        return out
-
     def build(self, measured: BoolArray, since: npt.NDArray[np.int64] | None = None) -> Any:
         """The batch the agent receives (``since``: steps since measurement, dict mode)."""
         if self.obs_flag:
-            if self.stale_fill == "last":
+            if self.fill.shows_last:
                 out = self._buf.copy()
             else:
                 out = np.empty_like(self._buf)
-                out[self._base_index] = self._fill(measured)
+                out[self._base_index] = self.fill.fill_batch(self.last, measured)
             on = self._on
             flags = measured.reshape(self._flag_shape)
             out[self._flag_index] = flags if on == 1 else flags * on
@@ -186,8 +139,8 @@ class BatchObservationFormatter:
         if self.dict_mode:
             steps = np.zeros(self.num_envs, np.int64) if since is None else since
             return {
-                "observation": self._fill(measured),
+                "observation": self.fill.fill_batch(self.last, measured),
                 "measured": measured.astype(np.int64),
                 "steps_since_measurement": np.minimum(steps, MAX_STALE_STEPS)[:, None],
             }
-        return self._fill(measured)
+        return self.fill.fill_batch(self.last, measured)

@@ -67,6 +67,7 @@ from acnomdp_envs.info import (
     REWARD_INTRINSIC,
     STEP_REWARDS,
 )
+from acnomdp_envs.rules.measurement import MEASUREMENT_RULES
 from acnomdp_envs.seeding import STICKY_BLOCK, fill_rng, sticky_rng, sub_env_seeds
 from acnomdp_envs.streams import StreamPool
 from acnomdp_envs.vector.accounting import BatchAccountant
@@ -162,9 +163,13 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             n, cfg.cost, cfg.cost_model, cfg.reward_mode, one_step=interface == "measure"
         )
         self.metadata = {**env.metadata, "autoreset_mode": AutoresetMode.NEXT_STEP}
+        #: Which env steps of a decision are measured (the interface's rule).
+        self._rule = MEASUREMENT_RULES[interface]()
         self._limit = cfg.time_limit or 0
         self._limit_last = np.int64(self._limit - 1)
-        self._penalty = cfg.cost_model == "penalty"
+        # Whether a measured step pays an intrinsic reward (the penalty model's charge):
+        # the one payment a NEXT_STEP reset step must undo.
+        self._measuring_pays = self._accountant.rule.measured_intrinsic != 0.0
         self._rngs = [np.random.default_rng() for _ in range(n)]
         # Sticky actions (p > 0 only): one uniform per sub-env and env step, from a
         # stream per sub-env equal to the single env's (seed + i, its own salt).
@@ -312,8 +317,8 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         paid, intrinsic, extrinsic = acc.pay(r, measured, done, control)
         if any_reset:
             # A NEXT_STEP reset pays nothing: its reward is 0 and nothing is deferred past
-            # an episode's end, so only the penalty model's measured cost needs undoing.
-            if self._penalty:
+            # an episode's end, so only a measured step's intrinsic reward needs undoing.
+            if self._measuring_pays:
                 paid[resets] = 0.0
                 intrinsic[resets] = 0.0
             fmt.start_episodes(resets)
@@ -404,7 +409,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
                     truncated = truncated | hit
                     env.end_episodes(hit)
             done = (terminated | truncated) & active
-            measured = active & (done | (k == j + 1))
+            measured = active & self._rule.measures_batch(k, j, done)
             paid, intrinsic, extrinsic = acc.pay(r, measured, done, applied, active)
             step_rewards[:, j] = paid
             total += paid

@@ -18,8 +18,8 @@ from acnomdp_envs.config import (
     Unpack,
     with_settings_signature,
 )
-from acnomdp_envs.decision import Decision
 from acnomdp_envs.info import BASE_INFO
+from acnomdp_envs.layer import AgentLayer
 from acnomdp_envs.seeding import fill_rng, sticky_rng
 
 StepResult = tuple[Any, float, bool, bool, dict[str, Any]]
@@ -33,11 +33,10 @@ def copy_frame(frame: Any) -> Any:
 class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorArgs):
     """Base class of :class:`MeasureWrapper` and :class:`MacroWrapper`.
 
-    Holds the :class:`~acnomdp_envs.config.ACNOMDPConfig` and the
-    :class:`~acnomdp_envs.decision.Decision` (accountant, observation formatter, codec)
-    and implements ``reset``, ``render`` and the env-side ground truth. ``step`` is the
-    decision state machine compiled at construction for the subclass's interface
-    (:func:`~acnomdp_envs.decision.measure_step`, :func:`~acnomdp_envs.decision.macro_step`).
+    Holds the :class:`~acnomdp_envs.config.ACNOMDPConfig` and the agent's
+    :class:`~acnomdp_envs.layer.AgentLayer` (accountant, observation formatter, codec,
+    measurement rule) and implements ``reset``, ``render`` and the env-side ground
+    truth; each subclass's ``step`` drives the layer for its interface.
 
     The ground truth (:attr:`ground_truth`, :attr:`last_base_info`) lives on the
     wrapper for an evaluation harness; nothing of it reaches the agent.
@@ -54,68 +53,37 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         )
         gym.Wrapper.__init__(self, env)
         self.config = ACNOMDPConfig(cost=cost, **settings).with_interface_defaults(self.interface)
-        self._decision = Decision(
+        self._layer = AgentLayer(
             self.config, self.interface, env.observation_space, env.action_space
         )
-        self._accountant = self._decision.acc
-        self._formatter = self._decision.fmt
-        self._codec = self._decision.codec
+        self._accountant = self._layer.accountant
+        self._formatter = self._layer.formatter
+        self._codec = self._layer.codec
         self.observation_space = self._formatter.observation_space
         self.action_space = self._codec.space
         self._frame: Any = None
         self._cache_frames = env.render_mode not in (None, "human")
+        self._env_step = env.step
         # Unmeasured steps skip building the observation where the base env allows it.
         stepper = blind_stepper(env)
-        self._env_step = env.step  # bound once: the hot path looks up no attributes
-        self.__blind_step: Callable[[Any], Any] = stepper.step if stepper is not None else env.step
-        self.__observe_now: Callable[[], Any] | None = (
+        #: Steps the base env without building its observation (unmeasured steps).
+        self._blind_step: Callable[[Any], Any] = stepper.step if stepper is not None else env.step
+        #: Fetches the observation a blind step skipped (``None``: every step builds it).
+        self._observe_now: Callable[[], Any] | None = (
             stepper.observe if stepper is not None else None
         )
         #: Set by the registry's entry point: ``spec`` is then the registered one.
         self._registered_spec = False
-        self._compile()
 
-    # --------------------------------------------------------------- step
-    def _compile(self) -> None:
-        """(Re)build ``step``: the flat, compiled decision of the subclass's interface."""
-        self.step: Callable[[Any], StepResult] = self._compile_step()  # type: ignore[method-assign,assignment]
-
-    def _compile_step(self) -> Callable[[Any], StepResult]:
-        raise NotImplementedError
-
-    def step(self, action: Any) -> StepResult:
-        """One decision (the instance's ``step`` is its compiled, flat form)."""
-        step: Callable[[Any], StepResult] = self.__dict__["step"]
-        return step(action)
-
-    @property
-    def _blind_step(self) -> Callable[[Any], Any]:
-        """Steps the base env without building its observation (unmeasured steps)."""
-        return self.__blind_step
-
-    @_blind_step.setter
-    def _blind_step(self, stepper: Callable[[Any], Any]) -> None:
-        self.__blind_step = stepper
-        self._compile()
-
-    @property
-    def _observe_now(self) -> Callable[[], Any] | None:
-        """Fetches the observation a blind step skipped (``None``: every step builds it)."""
-        return self.__observe_now
-
-    @_observe_now.setter
-    def _observe_now(self, observe: Callable[[], Any] | None) -> None:
-        self.__observe_now = observe
-        self._compile()
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state.pop("step", None)  # a compiled function: rebuilt on unpickling
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._compile()
+    def _base_step(self, control: Any, observed: bool) -> tuple[Any, Any, Any, Any, Any]:
+        """One env step of the base env (blind if its state will not be observed), with
+        the wrapper's own time limit (in env steps) applied."""
+        step = self._env_step if observed else self._blind_step
+        obs, reward, terminated, truncated, base_info = step(control)
+        limit = self.config.time_limit
+        if limit and self._accountant.env_steps + 1 >= limit:
+            truncated = True
+        return obs, reward, terminated, truncated, base_info
 
     # ---------------------------------------------------------------- spec
     @property
@@ -137,11 +105,11 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
     ) -> tuple[Any, dict[str, Any]]:
         """Reset the base env; the reset observation is measured and free."""
         obs, base_info = self.env.reset(seed=seed, options=options)
-        decision = self._decision
+        layer = self._layer
         if seed is not None and self.config.sticky_actions > 0:
-            decision.seed_sticky(sticky_rng(seed))
-        out, info = decision.reset(None if seed is None else fill_rng(seed), obs)
-        decision.last_base_info = base_info
+            layer.seed_sticky(sticky_rng(seed))
+        out, info = layer.reset(None if seed is None else fill_rng(seed), obs)
+        layer.last_base_info = base_info
         self._on_measured()
         info[BASE_INFO] = base_info
         return out, info
@@ -166,7 +134,7 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
     @property
     def last_base_info(self) -> dict[str, Any]:
         """The base env's info of the most recent env step (env-side only)."""
-        info: dict[str, Any] = self._decision.last_base_info
+        info: dict[str, Any] = self._layer.last_base_info
         return info
 
 

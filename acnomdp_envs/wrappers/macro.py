@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
-from acnomdp_envs.decision import macro_step
+from acnomdp_envs.layer import reset_needed
 from acnomdp_envs.wrappers.base import ACNOMDPWrapper, StepResult
 
 
@@ -39,13 +38,25 @@ class MacroWrapper(ACNOMDPWrapper):
 
     interface = "macro"
 
-    def _compile_step(self) -> Callable[[Any], StepResult]:
+    def step(self, action: Any) -> StepResult:
         """Apply the control k times; observe only the state after the last one."""
-        return macro_step(
-            self._decision,
-            self,
-            self._env_step,
-            self._blind_step,
-            self._observe_now,
-            self._cache_frames,
-        )
+        layer = self._layer
+        control = layer.decide(action)
+        if layer.needs_reset:
+            raise reset_needed()
+        sticky = self.config.sticky_actions
+        applied = control
+        closes = False
+        while not closes:
+            if sticky:  # every env step of a macro step draws
+                applied = layer.sticky_control(control, sticky)
+            # Steps 1..k-1 are never observed: skip their screen where the base allows it.
+            observed = layer.taken + 1 == layer.k
+            obs, reward, terminated, truncated, base_info = self._base_step(applied, observed)
+            if (terminated or truncated) and not observed and self._observe_now is not None:
+                obs = self._observe_now()  # the episode ended early: its end is measured
+            closes = layer.pay(float(reward), bool(terminated), bool(truncated), applied)
+        layer.last_base_info = base_info
+        out, paid, info = layer.close(obs, base_info)
+        self._on_measured()
+        return out, paid, bool(terminated), bool(truncated), info

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
-from acnomdp_envs.decision import measure_step
+from acnomdp_envs.layer import reset_needed
 from acnomdp_envs.wrappers.base import ACNOMDPWrapper, StepResult
 
 
@@ -41,8 +40,19 @@ class MeasureWrapper(ACNOMDPWrapper):
 
     interface = "measure"
 
-    def _compile_step(self) -> Callable[[Any], StepResult]:
+    def step(self, action: Any) -> StepResult:
         """Apply the control; observe the next state only if the action measures."""
-        return measure_step(
-            self._decision, self, self._env_step, self._blind_step, self._cache_frames
-        )
+        layer = self._layer
+        control = layer.decide(action)
+        if layer.needs_reset:
+            raise reset_needed()
+        if self.config.sticky_actions:
+            control = layer.sticky_control(control, self.config.sticky_actions)
+        measured = layer.measure
+        obs, reward, terminated, truncated, base_info = self._base_step(control, measured)
+        layer.pay(float(reward), bool(terminated), bool(truncated), control)
+        layer.last_base_info = base_info
+        out, paid, info = layer.close(obs, base_info)
+        if measured:
+            self._on_measured()
+        return out, paid, bool(terminated), bool(truncated), info
