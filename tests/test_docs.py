@@ -35,6 +35,10 @@ for _module in ("sphinx", "furo", "myst_parser"):
     pytest.importorskip(_module, reason="the docs extra is not installed (pip install -e .[docs])")
 
 
+#: The tests of the built site: a Sphinx build (~45 s), in the integration lane.
+sphinx_build = pytest.mark.integration
+
+
 @pytest.fixture(scope="module")
 def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Build the site once; any Sphinx warning fails the build."""
@@ -52,6 +56,7 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@sphinx_build
 def test_build_leaves_the_tree_clean(site: Path) -> None:
     """Generated sources go under the build dir, never into docs/."""
     if not (ROOT / ".git").exists():
@@ -67,6 +72,7 @@ def test_build_leaves_the_tree_clean(site: Path) -> None:
     assert (site / ".doctrees" / "generated-sources" / "environments" / "index.md").is_file()
 
 
+@sphinx_build
 def test_one_page_per_registered_id(site: Path) -> None:
     """Every registered id has its page, listed on the environments index."""
     from tests.utils import ALL_IDS, task_of
@@ -82,6 +88,7 @@ def test_one_page_per_registered_id(site: Path) -> None:
     assert "Discrete(4)" in cartpole and "Discrete(6)" in cartpole
 
 
+@sphinx_build
 def test_api_reference_covers_the_packages(site: Path) -> None:
     """autodoc rendered the public classes of every package."""
     expected = {
@@ -98,6 +105,7 @@ def test_api_reference_covers_the_packages(site: Path) -> None:
     assert (site / "api" / "acnomdp_envs.multiagent.html").is_file()
 
 
+@sphinx_build
 def test_semantics_figure_is_drawn_from_a_rollout(site: Path) -> None:
     """The timeline figure is inline SVG with the rewards the env paid (c = 1.1, r = 1)."""
     text = (site / "semantics.html").read_text()
@@ -106,6 +114,7 @@ def test_semantics_figure_is_drawn_from_a_rollout(site: Path) -> None:
     assert svg.group(0).count(">1.1<") >= 3 and "3.2" in svg.group(0)
 
 
+@sphinx_build
 def test_leaderboard_pages(site: Path) -> None:
     """The leaderboard page, the generated track table and the copied static page."""
     from leaderboard.tracks import available_tracks
@@ -325,6 +334,7 @@ PAGES = {
 }
 
 
+@sphinx_build
 def test_pages_render_in_headless_chromium(served: str, browser: DevTools) -> None:
     """Each page loads with no console error, uncaught exception or failed resource."""
     session = browser.open_tab()
@@ -343,6 +353,7 @@ def test_pages_render_in_headless_chromium(served: str, browser: DevTools) -> No
             assert svg > 500
 
 
+@sphinx_build
 def test_search_finds_an_api_object(served: str, browser: DevTools) -> None:
     """The search page loads its index and finds MeasureWrapper, with no console error."""
     session = browser.open_tab()

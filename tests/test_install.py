@@ -10,11 +10,14 @@ import sys
 import sysconfig
 from pathlib import Path
 
+import pytest
+
 from tests.sandbox_marks import needs_sandbox
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.integration  # ~50 s: a wheel build, a venv, the main job
 @needs_sandbox
 def test_wheel_runs_the_main_job_from_anywhere(tmp_path: Path) -> None:
     """pip wheel, a non-editable install, `acnomdp-leaderboard reference` from a temp dir."""
