@@ -690,3 +690,19 @@ def test_publish_leaves_a_live_run_alone_and_resumes(tmp_path: Path) -> None:
     assert summary["env_steps"] >= 600
     status = progress.status(tmp_path / "later")
     assert status["episodes"] == summary["episodes"] and status["validation"]
+
+
+def test_publish_keeps_no_resume_state_in_the_tracked_results(tmp_path: Path) -> None:
+    """--no-state publishes the logs and best.pt only; a dest under baselines/results/
+    without it is refused before anything is written (resume states are not tracked)."""
+    script = load_script("pong_publish")
+    kw = {"total_env_steps": 300, "checkpoint_interval": 150, "validation_interval": 150}
+    run_dir = tmp_path / "run"
+    _tiny("dmsoa", run_dir, run_kw={**kw, "validation_episodes": 1}).train()
+    out = script.publish(run_dir, tmp_path / "pub", keep_best=True, state=False)
+    assert out["checkpoint"] is None and "best.pt" in out["logs"]
+    assert not (tmp_path / "pub" / "checkpoint_compact.pt").exists()
+    tracked = script.TRACKED_RESULTS / "Pong" / "dmsoa" / "never-written"
+    with pytest.raises(SystemExit, match="--no-state"):
+        script.publish(run_dir, tracked)
+    assert not tracked.exists()
