@@ -101,7 +101,7 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: env steps and at the end; the best-validated weights are published as ``best.pt``.
 VALIDATION = {"interval": 10_000, "episodes": 10}
 
-#: The paper's numbers (REFERENCE.md) and the issue's targets.
+#: The paper's numbers (its tables) and the targets set for these runs.
 TARGETS: dict[tuple[str, str], dict[str, Any]] = {
     ("CartPole", "dmsoa"): {"length": ">=195", "ratio": ">=1.27", "costed": ">=210"},
     ("CartPole", "osmboa"): {"length": ">=190", "ratio": ">=0.37"},

@@ -6,6 +6,7 @@ wheel install has no index to read).
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -42,3 +43,41 @@ def test_no_resume_state_or_generated_site_is_tracked(tracked: list[str]) -> Non
     site = [n for n in tracked if n.startswith("leaderboard/site/")]
     assert not site, site
     assert any(n.endswith("/best.pt") for n in tracked)  # the published weights stay
+
+
+#: Mentions a user cannot look up: internal issue numbers, files outside the repository.
+#: (Built from pieces so that this file does not match itself.)
+INTERNAL = re.compile(
+    "|".join(
+        [
+            r"\bissue " + r"1[23]\b",
+            r"\bthe issue" + "'s",
+            r"REFERENCE" + r"\.md",
+            r"\.\./" + "shared",
+        ]
+    ),
+    re.IGNORECASE,
+)
+#: Files outside this package's documentation work that still mention one, to be
+#: reworded by their owners (the env core's tests).
+NOT_YET = {"tests/test_tabular_solver.py", "tests/benchmarks/test_vector_speed.py"}
+
+
+def test_no_mention_of_internal_issues_or_files(tracked: list[str]) -> None:
+    found = {}
+    for name in tracked:
+        path = ROOT / name
+        if (
+            name in NOT_YET
+            or not path.is_file()
+            or path.suffix in {".pt", ".png", ".npz", ".jsonl"}
+        ):
+            continue
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            continue
+        hits = INTERNAL.findall(text)
+        if hits:
+            found[name] = sorted(set(hits))
+    assert not found, found

@@ -35,7 +35,7 @@ def test_stored_optimum_is_the_solvers(track) -> None:  # type: ignore[no-untype
     assert track.optimum["measure"]["upper"] == pytest.approx(ref["measure"]["upper"], abs=1e-9)
     assert track.optimum["macro"]["lower"] == pytest.approx(ref["macro"]["value"], abs=1e-9)
     gap = (ref["measure"]["upper"] - ref["measure"]["lower"]) / abs(ref["measure"]["lower"])
-    assert gap <= 0.02  # the bound: the optimum is known within 2%
+    assert gap <= 0.02  # the bound: the optimum is known within 2%
     assert 0 < ref["measure"]["measurement_rate"] < 1  # measuring sparsely is optimal
 
 
