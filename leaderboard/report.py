@@ -11,17 +11,79 @@ from typing import Any
 
 import numpy as np
 
+from leaderboard.rasters import MACRO_COLOURS, MACRO_OTHER, MEASURE_COLOURS, raster_data_uri
 from leaderboard.results import ResultFile, ResultFileError, read_results
 from leaderboard.stats import (
     Interval,
     performance_profile,
-    probability_of_improvement_ci,
     stratified_bootstrap,
 )
 from leaderboard.tracks import Track
 
 METRICS = ("costed_return", "extrinsic_return", "success")
 REFERENCE_ENTRY = "always-measure"
+
+#: The one definition of P(better), of the normalized score and of normalized regret,
+#: stated at the top of LEADERBOARD.md and of the HTML page.
+BOARD_NOTES = (
+    "Every figure comes from the env-side ground truth. Intervals are 95% "
+    "stratified-bootstrap percentile intervals; IQM is the interquartile mean over "
+    "episodes (a method: over its runs x episodes). The ratio is written as in the "
+    "paper's Table 1, measured:unmeasured = 1:x with x unmeasured env steps per measured "
+    "one, pooled over episodes (1:inf when an entry never measures). "
+    f"P(better than {REFERENCE_ENTRY}), in the Methods and the Runs tables alike, is the "
+    "probability that the costed return of an episode drawn at random from the entry's "
+    "episodes (a method: from all its runs' episodes) is higher than that of one drawn "
+    f"from the {REFERENCE_ENTRY} reference's episodes, ties counting half. The normalized "
+    "score is the costed mean on the track's scale: 0 = its lower reference (the best "
+    "no-training agent), 1 = its upper reference. Regret is the track's optimal costed "
+    "return minus the costed mean; normalized regret divides it by the optimum minus the "
+    "lower reference's score (0 = optimal, 1 = no better than the best no-training "
+    "agent). A failed episode counts as unsuccessful and scores the track's failure "
+    "score in both returns. Only complete result files are ranked. Entries run without "
+    "the sandbox or on public seeds are labelled."
+)
+
+
+def _p_greater(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Row by row, P(x > y) for x drawn from a row of ``xs`` and y from the same row of
+    ``ys`` (ties count half); integer codes, ``(reps, n)`` and ``(reps, m)``. Exact, in
+    O(reps (n + m) log m): one sorted search, not the n x m comparisons."""
+    reps, m = ys.shape
+    span = int(max(xs.max(), ys.max())) + 1
+    offset = (np.arange(reps, dtype=np.int64) * span)[:, None]
+    ykeys = np.sort(ys + offset, axis=1).ravel()
+    xkeys = (xs + offset).ravel()
+    start = (np.arange(reps, dtype=np.int64) * m)[:, None]
+    below = np.searchsorted(ykeys, xkeys, "left").reshape(reps, -1) - start
+    equal = np.searchsorted(ykeys, xkeys, "right").reshape(reps, -1) - start - below
+    out: np.ndarray = (below.sum(axis=1) + 0.5 * equal.sum(axis=1)) / (xs.shape[1] * m)
+    return out
+
+
+def p_better(
+    scores: np.ndarray, reference: np.ndarray, reps: int = 2_000, seed: int = 0
+) -> Interval:
+    """P(better than the reference) as the board defines it (:data:`BOARD_NOTES`): every
+    episode of every run pooled on both sides (so one run and a method of one run get
+    the same value), with a 95% percentile bootstrap interval (both sides resampled).
+    The estimate is :func:`leaderboard.stats.probability_of_improvement` of the pooled
+    scores.
+
+    Example:
+        >>> p_better(np.array([[2.0, 3.0]]), np.array([[1.0, 2.0], [2.0, 5.0]])).estimate
+        0.625
+    """
+    x = np.asarray(scores, np.float64).ravel()
+    y = np.asarray(reference, np.float64).ravel()
+    _, codes = np.unique(np.concatenate([x, y]), return_inverse=True)
+    cx, cy = codes[: len(x)].astype(np.int64), codes[len(x) :].astype(np.int64)
+    estimate = float(_p_greater(cx[None], cy[None])[0])
+    rng = np.random.default_rng(seed)
+    xs = cx[rng.integers(0, len(cx), size=(reps, len(cx)))]
+    ys = cy[rng.integers(0, len(cy), size=(reps, len(cy)))]
+    low, high = np.quantile(_p_greater(xs, ys), [0.025, 0.975])
+    return Interval(estimate, float(low), float(high))
 
 
 @dataclass
@@ -116,7 +178,7 @@ def method_summaries(
     reference = next((m for m in methods if m.method == REFERENCE_ENTRY and not m.label), None)
     for m in methods:
         if reference is not None and m is not reference:
-            m.improvement = probability_of_improvement_ci(m.scores, reference.scores)
+            m.improvement = p_better(m.scores, reference.scores)
     return methods
 
 
@@ -203,9 +265,7 @@ def load_track_results(track: Track, results_dir: Path) -> tuple[list[EntrySumma
     reference = next((s for s in summaries if s.entry == REFERENCE_ENTRY and s.complete), None)
     for s in summaries:
         if reference is not None and s is not reference and s.complete and len(s.costed):
-            s.improvement = probability_of_improvement_ci(
-                s.costed[:, None], reference.costed[:, None]
-            )
+            s.improvement = p_better(s.costed, reference.costed)
     return summaries, rejected
 
 
@@ -289,8 +349,11 @@ METHODS_CAPTION = (
 )
 
 
-def method_rows(track: Track, summaries: list[EntrySummary]) -> tuple[list[str], list[list[str]]]:
-    """The methods table as plain-text cells: ``(header, rows)``, best method first."""
+def method_rows(
+    track: Track, summaries: list[EntrySummary], methods: list[MethodSummary] | None = None
+) -> tuple[list[str], list[list[str]]]:
+    """The methods table as plain-text cells: ``(header, rows)``, best method first
+    (``methods``: :func:`method_summaries` of ``summaries``, computed if not given)."""
     header = [
         "rank",
         "method",
@@ -302,7 +365,9 @@ def method_rows(track: Track, summaries: list[EntrySummary]) -> tuple[list[str],
         f"P(better than {REFERENCE_ENTRY})",
     ] + (["regret vs optimum (normalized)"] if track.optimum else [])
     rows = []
-    for rank, m in enumerate(method_summaries(track, summaries), 1):
+    if methods is None:
+        methods = method_summaries(track, summaries)
+    for rank, m in enumerate(methods, 1):
         cells = [m.stats["iqm"], m.stats["mean"], m.normalized, m.improvement]
         if len(m.runs) == 1:  # no interval over runs from a single run
             texts = [f"{c.estimate:.2f} (1 run)" if c else "n/a" for c in cells]
@@ -395,16 +460,7 @@ def markdown(tracks: list[tuple[Track, list[EntrySummary], list[str]]]) -> str:
     parts = [
         "# acnomdp-envs leaderboard",
         "",
-        "Generated by `leaderboard/evaluate.py`; every figure comes from the env-side "
-        "ground truth. Intervals are 95% stratified-bootstrap percentile intervals; "
-        "IQM is the interquartile mean over episodes. The ratio is written as in the "
-        "paper's Table 1, measured:unmeasured = 1:x with x unmeasured env steps per "
-        "measured one, pooled over episodes (1:inf when an entry never measures). "
-        "P(better) is the probability that an episode of the entry has a higher costed "
-        "return than one of the always-measure reference. A failed episode counts as "
-        "unsuccessful and scores the track's failure score in both returns. Only "
-        "complete result files are ranked. Entries run without the sandbox or on public "
-        "seeds are labelled.",
+        "Generated by `leaderboard/evaluate.py`. " + md(BOARD_NOTES, 5000),
         "",
     ]
     for track, summaries, rejected in tracks:
@@ -415,10 +471,6 @@ def markdown(tracks: list[tuple[Track, list[EntrySummary], list[str]]]) -> str:
 
 
 # ----------------------------------------------------------------- HTML and SVG plots
-#: Raster colours as in the paper's Figure 4. Measure: orange measured, blue not.
-#: Macro: one cell per decision, blue k=1, yellow k=2, red k>=3.
-_MEASURE_COLOURS = {"1": "#ff7f0e", "0": "#1f77b4"}
-_MACRO_COLOURS = {"1": "#1f77b4", "2": "#ffbf00"}
 
 
 def _svg_bars(rows: list[tuple[str, Interval]], title: str) -> str:
@@ -451,45 +503,6 @@ def _svg_bars(rows: list[tuple[str, Interval]], title: str) -> str:
         ]
     parts.append("</svg>")
     return "\n".join(parts)
-
-
-def _svg_raster(summary: EntrySummary) -> str:
-    """The paper's Figure 4: one row per episode; measure: orange measured, blue not;
-    macro: one cell per decision coloured by k (blue 1, yellow 2, red 3)."""
-    rasters = [r for r in summary.rasters if r]
-    if not rasters:
-        return ""
-    cell, length = 3, max(len(r) for r in rasters)
-    parts = [f'<svg class="raster" width="{length * cell + 10}" height="{len(rasters) * 8 + 10}">']
-    for row, raster in enumerate(rasters):
-        for col, ch in enumerate(raster):
-            colour = (
-                _MEASURE_COLOURS[ch]
-                if summary.interface == "measure"
-                else _MACRO_COLOURS.get(ch, "#d62728")
-            )
-            parts.append(
-                f'<rect x="{col * cell}" y="{row * 8}" width="{cell}" height="7" fill="{colour}"/>'
-            )
-    parts.append("</svg>")
-    return "".join(parts)
-
-
-def _raster_key(summary: EntrySummary) -> str:
-    """The colour key of a raster."""
-    if summary.interface == "measure":
-        keys = [
-            ("measured step", _MEASURE_COLOURS["1"]),
-            ("unmeasured step", _MEASURE_COLOURS["0"]),
-        ]
-    else:
-        keys = [("k=1", _MACRO_COLOURS["1"]), ("k=2", _MACRO_COLOURS["2"]), ("k>=3", "#d62728")]
-    cells = "".join(
-        f'<span style="display:inline-block;width:10px;height:10px;background:{c}"></span> '
-        f"{html.escape(label)} &nbsp; "
-        for label, c in keys
-    )
-    return f'<p class="key">{cells}(one row per episode, all {len(summary.rasters)})</p>'
 
 
 def palette(n: int) -> list[str]:
@@ -552,10 +565,10 @@ def _svg_profile(summaries: list[EntrySummary]) -> str:
     return "\n".join(parts)
 
 
-def _html_methods(track: Track, summaries: list[EntrySummary]) -> str:
+def _html_methods(track: Track, summaries: list[EntrySummary], methods: list[MethodSummary]) -> str:
     """The methods table as HTML."""
     esc = html.escape
-    header, rows = method_rows(track, summaries)
+    header, rows = method_rows(track, summaries, methods)
     out = [f'<table class="methods" id="methods-{esc(track.name)}"><thead><tr>']
     out += [f"<th>{esc(h)}</th>" for h in header]
     out.append("</tr></thead><tbody>")
@@ -565,76 +578,172 @@ def _html_methods(track: Track, summaries: list[EntrySummary]) -> str:
     return "".join(out)
 
 
-def html_page(tracks: list[tuple[Track, list[EntrySummary], list[str]]]) -> str:
-    """The static leaderboard page (no scripts, no external resources; every string
-    from a result file is HTML-escaped)."""
-    esc = html.escape
-    body = ["<h1>acnomdp-envs leaderboard</h1>"]
-    for track, summaries, rejected in tracks:
-        ranked = [s for s in summaries if s.complete]
-        body.append(f"<h2>{esc(track.name)}</h2><p>{esc(track.description)}</p>")
-        if not ranked:
-            body.append("<p><em>No complete entries on this track yet.</em></p>")
-        else:
-            body.append(f"<p>{references_text(track, lambda v: esc(str(v)))}</p>")
-            body.append(_html_methods(track, summaries))
-            body.append("<p>Runs (one row per result file):</p>")
-            body.append(f'<table class="leaderboard" id="table-{esc(track.name)}">')
-            body.append(
-                "<thead><tr><th>rank</th><th>entry</th><th>interface</th>"
-                "<th>costed IQM [95% CI]</th><th>true extrinsic mean</th><th>success</th>"
-                "<th>measured:unmeasured</th><th>episodes (failed)</th></tr></thead><tbody>"
-            )
-        for rank, s in enumerate(ranked, 1):
-            st = s.stats
-            body.append(
-                f"<tr><td>{rank}</td><td>{esc(entry_name(s))}</td><td>{esc(s.interface)}</td>"
-                f"<td>{st['costed_return']['iqm']}</td>"
-                f"<td>{st['extrinsic_return']['mean']}</td>"
-                f"<td>{100 * s.success_rate:.0f}%</td>"
-                f"<td>{ratio_text(s.ratio)}</td>"
-                f"<td>{s.episodes} ({s.failed})</td></tr>"
-            )
-        if ranked:
-            body.append("</tbody></table>")
-        incomplete = [s for s in summaries if not s.complete]
-        if incomplete:
-            items = "".join(
-                f"<li>{esc(entry_name(s))}: {s.episodes} of {s.expected} episodes</li>"
-                for s in incomplete
-            )
-            body.append(f"<p>Incomplete entries (not ranked):</p><ul>{items}</ul>")
-        failures = [(s.entry, r) for s in summaries for r in s.reasons][:50]
-        if failures:
-            items = "".join(f"<li>{esc(e)}: {esc(r)}</li>" for e, r in failures)
-            body.append(f"<p>Failed episodes:</p><ul>{items}</ul>")
-        if rejected:
-            items = "".join(f"<li>{esc(r[:300])}</li>" for r in rejected)
-            body.append(f"<p>Rejected result files:</p><ul>{items}</ul>")
-        costed = [(s.entry, s.stats["costed_return"]["iqm"]) for s in ranked if s.stats]
-        ratios = [
-            (s.entry, Interval(s.ratio, s.ratio, s.ratio)) for s in ranked if np.isfinite(s.ratio)
-        ]
-        never = [s.entry for s in ranked if not np.isfinite(s.ratio)]
-        body.append(_svg_bars(costed, "Costed return, IQM, 95% CI"))
-        body.append(_svg_bars(ratios, "Unmeasured env steps per measured one (pooled)"))
-        if never:
-            body.append(
-                "<p>Never measured (ratio 1:inf, not drawn): " + esc(", ".join(never)) + "</p>"
-            )
-        body.append(_svg_profile(ranked))
-        for s in ranked:
-            raster = _svg_raster(s)
-            if raster:
-                body.append(f"<h3>Measurement raster: {esc(s.entry)}</h3>{_raster_key(s)}{raster}")
-    style = (
-        "body{font-family:sans-serif;margin:2em;max-width:1100px}"
-        "table{border-collapse:collapse;margin:1em 0}"
-        "td,th{border:1px solid #ccc;padding:4px 8px;font-size:13px}"
-        "svg{display:block;margin:1em 0}"
+def _raster_key(summary: EntrySummary) -> str:
+    """The colour key of a raster."""
+    if summary.interface == "measure":
+        keys = [("measured step", MEASURE_COLOURS["1"]), ("unmeasured step", MEASURE_COLOURS["0"])]
+    else:
+        keys = [("k=1", MACRO_COLOURS["1"]), ("k=2", MACRO_COLOURS["2"]), ("k>=3", MACRO_OTHER)]
+    cells = "".join(
+        f'<span class="swatch" style="background:{c}"></span> {html.escape(label)} &nbsp; '
+        for label, c in keys
     )
+    unit = "env step" if summary.interface == "measure" else "decision"
+    return (
+        f'<p class="key">{cells}(one row per episode, all {len(summary.rasters)}; '
+        f"one column per {unit})</p>"
+    )
+
+
+def _html_raster(summary: EntrySummary) -> str:
+    """The paper's Figure 4 as one PNG (:mod:`leaderboard.rasters`), scaled up crisply:
+    2 to 8 CSS pixels per column (about 1,000 pixels wide where the episodes allow it;
+    a wider one scrolls sideways inside the page), 8 per episode."""
+    rasters = [r for r in summary.rasters if r]
+    if not rasters:
+        return ""
+    length = max(len(r) for r in rasters)
+    scale = min(8, max(2, 1000 // length))
+    alt = f"measurement raster of {summary.entry}: {len(rasters)} episodes"
+    return (
+        f'<div class="wide"><img class="raster" src="{raster_data_uri(rasters, summary.interface)}"'
+        f' width="{scale * length}" height="{8 * len(rasters)}" alt="{html.escape(alt)}"></div>'
+    )
+
+
+def _anchor(track: Track) -> str:
+    return "track-" + re.sub(r"[^A-Za-z0-9_-]", "-", track.name)
+
+
+def _html_track(
+    track: Track,
+    summaries: list[EntrySummary],
+    rejected: list[str],
+    methods: list[MethodSummary],
+) -> str:
+    """One track's section of the page."""
+    esc = html.escape
+    ranked = [s for s in summaries if s.complete]
+    body = [
+        f'<section class="track" id="{_anchor(track)}"><h2>{esc(track.name)}</h2>'
+        f"<p><code>{esc(track.env_id)}</code>, track sha256 {track.sha256[:12]}. "
+        f"{esc(track.description)}</p>"
+    ]
+    if not ranked:
+        body.append("<p><em>No complete entries on this track yet.</em></p>")
+    else:
+        body.append(f"<p>{references_text(track, lambda v: esc(str(v)))}</p>")
+        body.append(f'<p>{esc(METHODS_CAPTION)}</p><div class="wide">')
+        body.append(_html_methods(track, summaries, methods) + "</div>")
+        body.append('<p>Runs (one row per result file):</p><div class="wide">')
+        body.append(f'<table class="leaderboard" id="table-{esc(track.name)}">')
+        body.append(
+            "<thead><tr><th>rank</th><th>entry</th><th>interface</th>"
+            "<th>costed IQM [95% CI]</th><th>true extrinsic mean</th><th>success</th>"
+            f"<th>measured:unmeasured</th><th>P(better than {REFERENCE_ENTRY})</th>"
+            "<th>episodes (failed)</th></tr></thead><tbody>"
+        )
+    for rank, s in enumerate(ranked, 1):
+        st = s.stats
+        body.append(
+            f"<tr><td>{rank}</td><td>{esc(entry_name(s))}</td><td>{esc(s.interface)}</td>"
+            f"<td>{st['costed_return']['iqm']}</td>"
+            f"<td>{st['extrinsic_return']['mean']}</td>"
+            f"<td>{100 * s.success_rate:.0f}%</td>"
+            f"<td>{ratio_text(s.ratio)}</td>"
+            f"<td>{s.improvement if s.improvement else '-'}</td>"
+            f"<td>{s.episodes} ({s.failed})</td></tr>"
+        )
+    if ranked:
+        body.append("</tbody></table></div>")
+    incomplete = [s for s in summaries if not s.complete]
+    if incomplete:
+        items = "".join(
+            f"<li>{esc(entry_name(s))}: {s.episodes} of {s.expected} episodes</li>"
+            for s in incomplete
+        )
+        body.append(f"<p>Incomplete entries (not ranked):</p><ul>{items}</ul>")
+    failures = [(s.entry, r) for s in summaries for r in s.reasons][:50]
+    if failures:
+        items = "".join(f"<li>{esc(e)}: {esc(r)}</li>" for e, r in failures)
+        body.append(f"<p>Failed episodes:</p><ul>{items}</ul>")
+    if rejected:
+        items = "".join(f"<li>{esc(r[:300])}</li>" for r in rejected)
+        body.append(f"<p>Rejected result files:</p><ul>{items}</ul>")
+    costed = [(s.entry, s.stats["costed_return"]["iqm"]) for s in ranked if s.stats]
+    ratios = [
+        (s.entry, Interval(s.ratio, s.ratio, s.ratio)) for s in ranked if np.isfinite(s.ratio)
+    ]
+    never = [s.entry for s in ranked if not np.isfinite(s.ratio)]
+    for svg in (
+        _svg_bars(costed, "Costed return, IQM, 95% CI"),
+        _svg_bars(ratios, "Unmeasured env steps per measured one (pooled)"),
+    ):
+        if svg:
+            body.append(f'<div class="wide">{svg}</div>')
+    if never:
+        body.append("<p>Never measured (ratio 1:inf, not drawn): " + esc(", ".join(never)) + "</p>")
+    profile = _svg_profile(ranked)
+    if profile:
+        body.append(f'<div class="wide">{profile}</div>')
+    rasters = [(s, _html_raster(s)) for s in ranked]
+    if any(r for _, r in rasters):
+        body.append("<details><summary>Measurement rasters (the paper's Figure 4)</summary>")
+        for s, raster in rasters:
+            if raster:
+                body.append(f"<h3>{esc(s.entry)}</h3>{_raster_key(s)}{raster}")
+        body.append("</details>")
+    body.append('<p class="top"><a href="#contents">back to the contents</a></p></section>')
+    return "".join(body)
+
+
+#: The page's style: one readable column on a phone and a wide screen; tables, plots
+#: and rasters wider than the column scroll sideways inside it; sections off screen are
+#: not laid out until they are scrolled to.
+PAGE_STYLE = (
+    "body{font-family:system-ui,sans-serif;margin:0 auto;padding:0 1em 2em;max-width:1100px;"
+    "line-height:1.45}"
+    ".wide{overflow-x:auto;max-width:100%}"
+    "table{border-collapse:collapse;margin:.5em 0}"
+    "td,th{border:1px solid #ccc;padding:4px 8px;font-size:13px;white-space:nowrap}"
+    "th{background:#f4f4f4}"
+    "svg{display:block;margin:1em 0}"
+    "img.raster{display:block;image-rendering:pixelated;max-width:none;margin:.3em 0 1em}"
+    ".swatch{display:inline-block;width:10px;height:10px}"
+    "section.track{content-visibility:auto;contain-intrinsic-size:auto 2500px;"
+    "border-top:1px solid #ddd;margin-top:2em}"
+    "nav li{margin:.2em 0}details{margin:1em 0}summary{cursor:pointer;font-weight:600}"
+)
+
+
+def html_page(tracks: list[tuple[Track, list[EntrySummary], list[str]]]) -> str:
+    """The static leaderboard page: one self-contained file (no scripts, no external
+    resources; rasters are PNG ``data:`` images), a table of contents with one line per
+    track, then one section per track. Every string from a result file is HTML-escaped.
+    """
+    esc = html.escape
+    contents, sections = [], []
+    for track, summaries, rejected in tracks:
+        methods = method_summaries(track, summaries)
+        sections.append(_html_track(track, summaries, rejected, methods))
+        best = (
+            f"best: {esc(methods[0].method)} (costed IQM {methods[0].stats['iqm'].estimate:.2f})"
+            if methods
+            else "no complete entries"
+        )
+        contents.append(
+            f'<li><a href="#{_anchor(track)}">{esc(track.name)}</a> '
+            f"(<code>{esc(track.env_id)}</code>): {best}</li>"
+        )
+    body = [
+        "<h1>acnomdp-envs leaderboard</h1>",
+        f"<p>{esc(BOARD_NOTES)}</p>",
+        f'<nav id="contents"><h2>Tracks</h2><ul>{"".join(contents)}</ul></nav>',
+        *sections,
+    ]
     return (
         '<!doctype html><html lang="en"><head><meta charset="utf-8">'
-        f"<title>acnomdp-envs leaderboard</title><style>{style}</style></head>"
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>acnomdp-envs leaderboard</title><style>{PAGE_STYLE}</style></head>"
         f"<body>{''.join(body)}</body></html>\n"
     )

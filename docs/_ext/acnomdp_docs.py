@@ -9,8 +9,8 @@
   directory, never into the source tree, and registered with Sphinx's project.
 * ``{acnomdp-timeline}``: an inline SVG of a measure-interface and a macro-interface
   rollout, drawn from a real run of ``ACNOMDP-CartPole-v0`` (rewards from ``info``).
-* The leaderboard's static page (``leaderboard/site/index.html``) is copied into the
-  HTML output as ``leaderboard-site/index.html``.
+* The leaderboard's static page is built from the published results into the HTML
+  output as ``leaderboard-site/index.html``.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ import importlib
 import importlib.util
 import json
 import pkgutil
-import shutil
 import sys
 from pathlib import Path
 from typing import Any
@@ -539,16 +538,24 @@ class TimelineDirective(Directive):
 # --- the leaderboard's static page -----------------------------------------------------
 
 
-def _copy_leaderboard_site(app: Sphinx, exception: Exception | None) -> None:
-    site = ROOT / "leaderboard" / "site" / "index.html"
-    if exception is None and app.builder.format == "html" and site.is_file():
-        target = Path(app.outdir) / "leaderboard-site"
-        target.mkdir(exist_ok=True)
-        shutil.copyfile(site, target / "index.html")
+def _build_leaderboard_site(app: Sphinx, exception: Exception | None) -> None:
+    """Build the leaderboard's page from the published results into the HTML output
+    (``leaderboard-site/index.html``): the page is generated, never tracked."""
+    if exception is not None or app.builder.format != "html":
+        return
+    from leaderboard.report import html_page, load_track_results
+    from leaderboard.results import PUBLISHED_RESULTS_DIR
+    from leaderboard.tracks import available_tracks, load_track
+
+    tracks = [load_track(name) for name in available_tracks()]
+    loaded = [(t, *load_track_results(t, PUBLISHED_RESULTS_DIR)) for t in tracks]
+    target = Path(app.outdir) / "leaderboard-site"
+    target.mkdir(exist_ok=True)
+    (target / "index.html").write_text(html_page(loaded))
 
 
 def setup(app: Sphinx) -> dict[str, Any]:
     app.add_directive("acnomdp-timeline", TimelineDirective)
     app.connect("env-get-outdated", _register_generated)
-    app.connect("build-finished", _copy_leaderboard_site)
+    app.connect("build-finished", _build_leaderboard_site)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
