@@ -6,6 +6,9 @@ from this repository. Score it with::
     acnomdp-leaderboard run --agent examples/lean_agent.py:LeanAgent \\
         --entry lean-every-2 --track cartpole-paper --agent-kwargs '{"every": 2}'
 
+(the package installs the same agent as ``leaderboard.examples.lean_agent:LeanAgent``,
+which works from any directory).
+
 (results under ``./runs/leaderboard/``; the agent runs in the sandbox and sees only what
 the AC-NOMDP gives it.)
 """

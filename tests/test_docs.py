@@ -135,19 +135,6 @@ def test_no_reference_outside_the_repository() -> None:
         assert not found, f"{path.relative_to(ROOT)} mentions {found}"
 
 
-RUN_PAGES = ("index", "getting-started", "semantics", "tutorials/plug-in-agent")
-
-
-@pytest.mark.parametrize("page", RUN_PAGES)
-def test_page_examples_run(page: str, capsys: pytest.CaptureFixture[str]) -> None:
-    """The ```python blocks of the user guide run as written (in order, one namespace)."""
-    blocks = re.findall(r"```python\n(.*?)```", (DOCS / f"{page}.md").read_text(), flags=re.S)
-    assert blocks
-    namespace: dict[str, Any] = {}
-    for i, block in enumerate(blocks):
-        exec(compile(block, f"docs/{page}.md block {i}", "exec"), namespace)
-
-
 class _QuietHandler(http.server.SimpleHTTPRequestHandler):
     def log_message(self, format: str, *args: Any) -> None:
         pass

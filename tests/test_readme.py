@@ -12,16 +12,9 @@ BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
 
 
 def test_readme_has_examples() -> None:
-    """The README shows at least the quick example and the any-env example."""
+    """The README shows at least the quick example and the any-env example (each block
+    runs on its own: tests/test_doc_blocks.py)."""
     assert len(BLOCKS) >= 2
-
-
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_readme_example_runs(index: int) -> None:
-    """Each ```python block executes (blocks share a namespace, in order)."""
-    namespace: dict[str, object] = {}
-    for block in BLOCKS[: index + 1]:
-        exec(compile(block, f"README.md block {index}", "exec"), namespace)
 
 
 @pytest.mark.parametrize(
