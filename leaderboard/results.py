@@ -15,14 +15,22 @@ recompute it. What makes a result trustworthy is who produced it: the agents run
 sandbox that cannot reach the results directory, and official results are produced by
 whoever holds the seed key (see ``leaderboard.seeds``) by running the agent.
 
-Appends are flushed and fsync'ed one record at a time under an exclusive file lock
-(``filelock``): a second writer is refused, and a killed evaluation loses nothing but
-the episode it was running (recorded as interrupted on resume).
+Appends are flushed and fsync'ed one record at a time under an exclusive lock
+(:class:`EntryLock`, a ``<file>.lock`` removed when released): a second writer is
+refused, and a killed evaluation loses nothing but the episode it was running (recorded
+as interrupted on resume).
+
+The header identifies what produced the file: besides the entry, agent, weights hash,
+interface, track, sandbox and seeds, the agent's constructor kwargs (``agent_kwargs``)
+and the SHA-256 of its source (``agent_sha256``). Files written before those two fields
+existed are read without them.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
 import hashlib
 import json
 import math
@@ -46,7 +54,7 @@ GENESIS = "0" * 64
 MAX_LINE_BYTES = 64 * 1024
 MAX_REASON = 500
 _HEX64 = re.compile(r"[0-9a-f]{64}")
-_AGENT = re.compile(r"[A-Za-z0-9_./:+-]{1,300}")
+AGENT_PATTERN = re.compile(r"[A-Za-z0-9_./:+-]{1,300}")
 _NULL = type(None)
 
 HEADER_FIELDS: dict[str, Any] = {
@@ -67,6 +75,8 @@ HEADER_FIELDS: dict[str, Any] = {
     "limits": dict,
     "versions": dict,
 }
+#: Header fields of newer files (checked when present).
+OPTIONAL_HEADER_FIELDS: dict[str, Any] = {"agent_kwargs": dict, "agent_sha256": str}
 NUMBER = (int, float)
 OK_FIELDS: dict[str, Any] = {
     "extrinsic_return": NUMBER,
@@ -154,12 +164,16 @@ def _reject_constant(name: str) -> Any:
 
 def _check_header(header: dict[str, Any], where: str) -> None:
     _check_fields(header, HEADER_FIELDS, where)
+    present = {k: v for k, v in OPTIONAL_HEADER_FIELDS.items() if k in header}
+    _check_fields(header, present, where)
+    if "agent_sha256" in header and not _HEX64.fullmatch(header["agent_sha256"]):
+        raise ResultFileError(f"{where}: invalid header field(s) ['agent_sha256']")
     if header["type"] != "header" or header["schema"] != SCHEMA_VERSION:
         raise ResultFileError(f"{where}: not a schema-{SCHEMA_VERSION} header")
     for name in ("entry", "method", "run", "track"):
         if not NAME_PATTERN.fullmatch(header[name]):
             raise ResultFileError(f"{where}: {name} {header[name][:80]!r} is not a valid name")
-    if not _AGENT.fullmatch(header["agent"]):
+    if not AGENT_PATTERN.fullmatch(header["agent"]):
         raise ResultFileError(f"{where}: agent {header['agent'][:80]!r} is not a valid agent name")
     checks = {
         "interface": header["interface"] in ("measure", "macro"),
@@ -331,7 +345,92 @@ def read_results(path: str | Path, track: Track | None = None) -> ResultFile:
         else:
             raise ResultFileError(f"{where}: unknown record type {kind[:40]!r}")
     result.to_replay = retry
+    if header["seed_mode"] == "secret" and follows_public_schedule(result.episodes):
+        raise ResultFileError(
+            f"{path}: labelled secret seeds, but its reset seeds follow the public schedule "
+            "(seed * 1000 + episode): development results relabelled as official"
+        )
     return result
+
+
+def follows_public_schedule(episodes: list[dict[str, Any]]) -> bool:
+    """Whether every episode's reset seed is the public one (``seed * 1000 + episode``);
+    a keyed (HMAC) seed is one of 2**63 values, so a keyed file never does."""
+    return bool(episodes) and all(
+        r["reset_seed"] == r["seed"] * 1000 + r["episode"] for r in episodes
+    )
+
+
+def published_fingerprints(directory: Path | None = None) -> dict[str, Path]:
+    """The key fingerprints recorded in the published result files (default: the
+    package's, :data:`PUBLISHED_RESULTS_DIR`) -> one such file.
+
+    A key whose results are published is spent: its episodes' seeds are in those files.
+    """
+    found: dict[str, Path] = {}
+    for path in sorted(Path(directory or PUBLISHED_RESULTS_DIR).glob("*/*.jsonl")):
+        try:
+            with open(path, "rb") as fh:
+                header = json.loads(fh.readline(MAX_LINE_BYTES))
+        except (OSError, ValueError):
+            continue
+        fingerprint = header.get("key_fingerprint") if isinstance(header, dict) else None
+        if isinstance(fingerprint, str):
+            found.setdefault(fingerprint, path)
+    return found
+
+
+class EntryLock:
+    """An exclusive lock on one result file, held from before its agent starts until the
+    job ends: ``<file>.lock``, removed on release (no lock file is left behind).
+
+    The lock is ``flock`` on the lock file; after locking, the path is checked to still
+    name the locked file (a releasing holder may have just removed it), else it retries.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(str(path) + ".lock")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fd: int | None = None
+        for _ in range(100):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as e:
+                os.close(fd)
+                if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+                    raise ResultFileBusy(
+                        f"{path} is being written by another run (lock {self.path} is held); "
+                        "wait for it to finish or use another --results-dir or --entry"
+                    ) from None
+                raise
+            try:
+                same = os.stat(self.path, follow_symlinks=False).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self._fd = fd
+                return
+            os.close(fd)
+        raise ResultFileBusy(f"{path}: could not take its lock {self.path}")
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def release(self) -> None:
+        """Remove the lock file and unlock."""
+        if self._fd is not None:
+            with contextlib.suppress(FileNotFoundError):
+                self.path.unlink()
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> EntryLock:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
 
 
 class ResultWriter:
@@ -357,23 +456,19 @@ class ResultWriter:
         1
     """
 
-    def __init__(self, path: str | Path, header: dict[str, Any]) -> None:
-        from filelock import FileLock, Timeout
-
+    def __init__(
+        self, path: str | Path, header: dict[str, Any], lock: EntryLock | None = None
+    ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock = FileLock(str(self.path) + ".lock")
-        try:
-            self._lock.acquire(timeout=0)
-        except Timeout:
-            raise ResultFileBusy(
-                f"{self.path} is being written by another run (lock {self.path}.lock is "
-                "held); wait for it to finish or use another --results-dir or --entry"
-            ) from None
+        self._own_lock = lock is None
+        self._lock = EntryLock(self.path) if lock is None else lock
+        if not self._lock.held:
+            raise ResultFileError(f"{self.path}: its lock is not held")
         try:
             self._open(header)
         except BaseException:
-            self._lock.release()
+            self.close()
             raise
 
     def _open(self, header: dict[str, Any]) -> None:
@@ -389,9 +484,19 @@ class ResultWriter:
             theirs = {k: existing.header.get(k) for k in mine}
             if mine != theirs:
                 diff = sorted(k for k in mine if mine[k] != theirs[k])
+                what = {
+                    "agent_kwargs": "other agent kwargs",
+                    "agent_sha256": "another agent source",
+                    "weights_sha256": "other weights",
+                }
+                named = [what[k] for k in diff if k in what]
+                whose = (
+                    f"results exist for {' and '.join(named)}"
+                    if named
+                    else "belongs to another entry or setting"
+                )
                 raise ResultFileError(
-                    f"{self.path} belongs to another entry or setting (differs in {diff}); "
-                    f"use another --entry name"
+                    f"{self.path}: {whose} (differs in {diff}); use another --entry"
                 )
             self.existing: ResultFile | None = existing
             self.done = existing.done
@@ -412,8 +517,8 @@ class ResultWriter:
         self.close()
 
     def close(self) -> None:
-        """Release the lock."""
-        if self._lock.is_locked:
+        """Release the lock (if this writer took it)."""
+        if self._own_lock:
             self._lock.release()
 
     def _truncate_partial_line(self) -> None:

@@ -10,7 +10,13 @@ job with :class:`EnvError` and the episode is replayed by the next run.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import importlib.machinery
+import importlib.util
+import json
 import os
+import re
 import shutil
 import tempfile
 import time
@@ -24,13 +30,24 @@ import gymnasium as gym
 import acnomdp_envs  # noqa: F401  (registers the ids)
 from acnomdp_envs.accounting import EpisodeGroundTruth
 from leaderboard.names import check_name, inside
-from leaderboard.results import PUBLISHED_RESULTS_DIR, ResultWriter, read_results, sha256_file
+from leaderboard.results import (
+    AGENT_PATTERN,
+    PUBLISHED_RESULTS_DIR,
+    EntryLock,
+    ResultWriter,
+    published_fingerprints,
+    read_results,
+    sha256_file,
+)
 from leaderboard.sandbox import (
+    WEIGHTS_DIR,
     AgentFailure,
     AgentProcess,
     BoundedLog,
     Limits,
+    View,
     clean_reason,
+    copy_weights,
     sandbox_problem,
     sandbox_version,
 )
@@ -39,12 +56,37 @@ from leaderboard.seeds import (
     PublicSeeds,
     RecordedSeeds,
     SeedSource,
+    fingerprint,
     new_key_file,
     read_key,
 )
 from leaderboard.tracks import TRACKS_DIR, Track, is_success
 
 INTERRUPTED = "interrupted: the evaluation stopped during this episode"
+SPENT_KEY = "seeds of this key are published; start a new season"
+
+
+class SpentKeyError(ValueError):
+    """A secret key whose seeds are already in published result files."""
+
+
+def check_key_unpublished(key: bytes, *, writing_to: Path | None = None) -> None:
+    """Refuse a key recorded in any published result file (its seeds are public).
+
+    ``writing_to``: the job's results directory; a job that writes into the published
+    results themselves (a season being published) is not refused by its own files.
+    """
+    from leaderboard import results
+
+    fp = fingerprint(key)
+    published = published_fingerprints(results.PUBLISHED_RESULTS_DIR)
+    if fp in published:
+        if writing_to is not None and Path(writing_to).resolve() == results.PUBLISHED_RESULTS_DIR:
+            return
+        raise SpentKeyError(
+            f"{SPENT_KEY}: key {fp} is recorded in {published[fp]} (make a fresh key with "
+            "`acnomdp-leaderboard new-key FILE`; see the README, 'Seasons')"
+        )
 
 
 class EnvError(RuntimeError):
@@ -114,6 +156,15 @@ class Job:
         check_name(self.entry, "entry")
         check_name(self.method or self.entry, "method")
         check_name(self.run, "run")
+        if not AGENT_PATTERN.fullmatch(self.agent) or ":" not in self.agent:
+            raise ValueError(
+                f"agent must be 'package.module:Class' or 'path/file.py:Class' of at most 300 "
+                f"characters from [A-Za-z0-9_./:+-]; got {self.agent[:80]!r}"
+            )
+        try:
+            json.dumps(self.agent_kwargs, allow_nan=False)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"agent_kwargs must be JSON data: {e}") from None
         for name, allowed in (
             ("interface", ("measure", "macro")),
             ("action_encoding", ("flat", "tuple")),
@@ -131,6 +182,7 @@ class JobReport:
     played: int = 0
     failed: int = 0
     complete: bool = False
+    already_complete: bool = False
 
 
 def result_path(results_dir: Path, track: Track, entry: str) -> Path:
@@ -236,7 +288,9 @@ def play_episode(
     return truth
 
 
-def _seed_source(job: Job, track: Track, path: Path) -> SeedSource:
+def _seed_source(job: Job, track: Track, path: Path, results_dir: Path) -> SeedSource:
+    """The job's seeds; in secret mode the key is made (or read) here, before any agent
+    starts, and a key whose seeds are published is refused."""
     plan = job.seeds
     if plan.mode == "public":
         return PublicSeeds(track.sha256)
@@ -248,18 +302,126 @@ def _seed_source(job: Job, track: Track, path: Path) -> SeedSource:
         }
         return RecordedSeeds(seeds, recorded.header["key_fingerprint"])
     if plan.key_file is not None:
-        return KeyedSeeds(read_key(plan.key_file), track.sha256)
-    key_path = path.with_name(f".{job.entry}.key")
-    key = read_key(key_path) if key_path.exists() else new_key_file(key_path)
+        key = read_key(plan.key_file)
+    else:
+        key_path = _own_key(job, path)
+        key = read_key(key_path) if key_path.exists() else new_key_file(key_path)
+    check_key_unpublished(key, writing_to=results_dir)
     return KeyedSeeds(key, track.sha256)
 
 
+def _own_key(job: Job, path: Path) -> Path:
+    """The fresh key of a result file made without ``--seed-key``: beside it."""
+    return path.with_name(f".{job.entry}.key")
+
+
 def _hidden_paths(job: Job, results_dir: Path) -> list[Path]:
-    hidden = [Path(results_dir), TRACKS_DIR, PUBLISHED_RESULTS_DIR]
+    """Every path the harness writes or keeps from the agent (all exist by now)."""
+    hidden = [Path(results_dir), TRACKS_DIR, PUBLISHED_RESULTS_DIR, *_baselines_data()]
     for name in (job.seeds.key_file, job.seeds.replay_file):
         if name:
             hidden.append(Path(name))
     return hidden
+
+
+def _baselines_data() -> list[Path]:
+    """The published training runs (logs, weights) in the baselines package: an agent
+    gets its weights as a copy (``--weights``), never from there."""
+    spec = importlib.util.find_spec("baselines")
+    locations = (spec.submodule_search_locations or []) if spec else []
+    return [Path(p) / "results" for p in locations if (Path(p) / "results").is_dir()]
+
+
+@dataclass(frozen=True)
+class AgentLocation:
+    """Where an agent's code is, as the harness finds it without importing any of it.
+
+    Attributes:
+        name: The agent name the sandbox loads (a file agent's path made absolute).
+        expose: What the sandbox shows of it: a file agent's directory; a module agent's
+            top-level package (or module file) when it is not in the Python environment.
+        cwd: The working directory inside the sandbox (first on the agent's
+            ``sys.path``): the agent's directory, the package's parent, else ``/tmp``.
+        source: The agent's source file, when found (hashed into the result header).
+    """
+
+    name: str
+    expose: tuple[Path, ...]
+    cwd: Path
+    source: Path | None
+
+
+def locate_agent(agent: str) -> AgentLocation:
+    """Find ``agent``'s code (see :class:`AgentLocation`); ``ValueError`` for a missing
+    agent file."""
+    module, _, cls = agent.rpartition(":")
+    if module.endswith(".py"):
+        file = Path(module).resolve()
+        if not file.is_file():
+            raise ValueError(f"agent file {module} does not exist")
+        return AgentLocation(f"{file}:{cls}", (file.parent,), file.parent, file)
+    top, *rest = module.split(".")
+    spec = importlib.machinery.PathFinder.find_spec(top, [os.getcwd()])
+    in_cwd = spec is not None
+    if spec is None:
+        spec = importlib.util.find_spec(top)  # a top-level name: imports nothing
+    if spec is None or spec.origin in (None, "built-in", "frozen"):
+        return AgentLocation(agent, (), Path("/tmp"), None)
+    locations = [Path(p) for p in (spec.submodule_search_locations or [])]
+    origin = Path(spec.origin) if spec.origin else None
+    package = locations[0] if locations else origin
+    source = None
+    if locations:
+        base = locations[0].joinpath(*rest)
+        for candidate in (base.with_suffix(".py"), base / "__init__.py"):
+            if rest and candidate.is_file():
+                source = candidate
+        if not rest and origin is not None and origin.is_file():
+            source = origin
+    elif origin is not None and origin.is_file():
+        source = origin
+    from leaderboard.sandbox import python_paths
+
+    visible = python_paths()
+    if package is None or any(package == v or v in package.parents for v in visible):
+        return AgentLocation(agent, (), Path("/tmp"), source)
+    cwd = Path(os.getcwd()) if in_cwd else package.parent
+    shown = tuple(locations) if locations else (package,)
+    return AgentLocation(agent, shown, cwd.resolve(), source)
+
+
+_CODE_REFERENCE = re.compile(r"[A-Za-z0-9_./+-]+:[A-Za-z_][A-Za-z0-9_]*")
+
+
+def code_references(agent_kwargs: dict[str, Any]) -> list[str]:
+    """The kwargs that name code the agent loads (``"package.module:function"`` or
+    ``"file.py:function"``, as :class:`~leaderboard.adapters.CallableAgent`'s
+    ``policy``): the sandbox shows and the header hashes them like the agent itself."""
+    return sorted(
+        v for v in agent_kwargs.values() if isinstance(v, str) and _CODE_REFERENCE.fullmatch(v)
+    )
+
+
+def agent_sha256(locations: list[AgentLocation]) -> str:
+    """SHA-256 of the agent's source file; with code named in its kwargs, SHA-256 over
+    each file's SHA-256 (a name's, where no file was found)."""
+
+    def one(location: AgentLocation) -> str:
+        if location.source is not None:
+            return sha256_file(location.source)
+        return hashlib.sha256(location.name.encode()).hexdigest()
+
+    if len(locations) == 1:
+        return one(locations[0])
+    return hashlib.sha256("".join(one(x) for x in locations).encode()).hexdigest()
+
+
+def _weights_name(weights: str) -> str:
+    name = Path(weights).name
+    try:
+        return check_name(name, "weights file name")
+    except ValueError:
+        return "weights" + "".join(c for c in Path(weights).suffix if c.isalnum() or c == ".")
 
 
 class _AgentFactory:
@@ -269,31 +431,45 @@ class _AgentFactory:
         self.job = job
         self.track = track
         self.limits = Limits(**track.limits)
-        self.hidden = _hidden_paths(job, results_dir)
-        expose = [Path(job.agent.rpartition(":")[0]).resolve()] if ".py:" in job.agent else []
+        self.location = locate_agent(job.agent)
+        self.locations = [self.location]
+        for reference in code_references(job.agent_kwargs):
+            with contextlib.suppress(ValueError):
+                self.locations.append(locate_agent(reference))
+        shown = [d for where in self.locations for d in where.expose]
+        hidden = _hidden_paths(job, results_dir)
+        hidden += [d / ".git" for d in shown if (d / ".git").exists()]
         self.weights: str | None = None
+        self.weights_sha256: str | None = None
         self._weights_dir: str | None = None
+        binds: tuple[tuple[Path, Path], ...] = ()
         if job.weights:
-            # A world-readable private copy: the sandboxed agent may run as uid 65534,
-            # which cannot enter the directories the weights may live in.
+            # A private copy read as the agent would read the file (see copy_weights),
+            # shown to the sandbox at WEIGHTS_DIR/<name>.
             self._weights_dir = tempfile.mkdtemp(prefix="acnomdp-weights-")
-            os.chmod(self._weights_dir, 0o755)
-            copy = Path(self._weights_dir) / Path(job.weights).name
-            shutil.copyfile(job.weights, copy)
-            os.chmod(copy, 0o644)
-            self.weights = str(copy)
-            expose.append(Path(self._weights_dir))
-        self.expose = expose
+            folder = Path(self._weights_dir)
+            (folder / "w").mkdir()
+            try:
+                copy = copy_weights(job.weights, folder / "w", _weights_name(job.weights))
+            except ValueError:
+                self.cleanup()
+                raise
+            self.weights_sha256 = sha256_file(copy)
+            inside_path = WEIGHTS_DIR / copy.name
+            binds = ((copy, inside_path),)
+            self.weights = str(inside_path) if job.sandbox else str(copy)
+        cwds = [where.cwd for where in self.locations if where.cwd != Path("/tmp")]
+        cwd = (cwds[0] if cwds else Path("/tmp")) if job.sandbox else Path.cwd()
+        self.view = View(tuple(shown), binds, tuple(hidden), cwd)
         self.log = BoundedLog(log_path, self.limits.log_kb * 1024)
         self.spaces: tuple[Any, Any] | None = None
 
     def process(self) -> AgentProcess:
         return AgentProcess(
-            self.job.agent,
+            self.location.name,
             limits=self.limits,
             sandbox=self.job.sandbox,
-            hide=self.hidden,
-            expose=self.expose,
+            view=self.view,
             log=self.log,
             timeout_s=self.track.step_timeout_s,
         )
@@ -344,19 +520,31 @@ def run_job(
 ) -> JobReport:
     """Play every episode of ``track`` not yet recorded for ``job``.
 
-    Raises ``ValueError`` (and writes nothing) if the job cannot start: no sandbox, an
-    agent that does not load or build, an interface the track does not allow.
+    Before any agent process starts, the results directory exists, the result file's
+    lock is held and the seed key is made (so the sandbox hides all of them). Raises
+    ``ValueError`` (and plays nothing) if the job cannot start: no sandbox, a spent key,
+    an agent that does not load or build, an interface the track does not allow.
     """
     if job.sandbox:
         problem = sandbox_problem()
         if problem is not None:
             raise RuntimeError(f"refusing to run agent {job.agent}: {problem}")
     path = result_path(results_dir, track, job.entry)
-    factory = _AgentFactory(job, track, Path(results_dir), path.with_suffix(".log"))
-    try:
-        return _run(job, track, path, factory, progress)
-    finally:
-        factory.cleanup()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with EntryLock(path) as lock:
+        fresh_key = job.seeds.mode == "secret" and not job.seeds.key_file
+        fresh_key = fresh_key and not _own_key(job, path).exists()
+        try:
+            seeds = _seed_source(job, track, path, Path(results_dir))
+            factory = _AgentFactory(job, track, Path(results_dir), path.with_suffix(".log"))
+            try:
+                return _run(job, track, path, factory, seeds, lock, progress)
+            finally:
+                factory.cleanup()
+        except BaseException:
+            if fresh_key and not path.exists():  # a job that never started leaves nothing
+                _own_key(job, path).unlink(missing_ok=True)
+            raise
 
 
 def _run(
@@ -364,6 +552,8 @@ def _run(
     track: Track,
     path: Path,
     factory: _AgentFactory,
+    seeds: SeedSource,
+    lock: EntryLock,
     progress: Callable[[int], None] | None,
 ) -> JobReport:
     try:
@@ -381,13 +571,12 @@ def _run(
             agent = factory.ready(env, interface, encoding)
         except AgentFailure as e:
             raise ValueError(f"agent {job.agent} could not be built: {e}") from None
-        seeds = _seed_source(job, track, path)
         header = {
             "entry": job.entry,
             "method": job.method or job.entry,
             "run": job.run,
             "agent": job.agent,
-            "weights_sha256": sha256_file(job.weights) if job.weights else None,
+            "weights_sha256": factory.weights_sha256,
             "interface": interface,
             "action_encoding": encoding,
             "track": track.name,
@@ -396,9 +585,11 @@ def _run(
             "seed_mode": seeds.mode,
             "key_fingerprint": seeds.key_fingerprint,
             "limits": asdict(factory.limits),
+            "agent_kwargs": job.agent_kwargs,
+            "agent_sha256": agent_sha256(factory.locations),
         }
-        with ResultWriter(path, header) as writer:
-            report = JobReport(writer.path)
+        with ResultWriter(path, header, lock) as writer:
+            report = JobReport(writer.path, already_complete=writer.complete)
             _settle_interrupted(writer, job, seeds)
             for key in track.episodes():
                 if key in writer.done:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import signal
 import socket
 import struct
@@ -79,6 +80,7 @@ class SeedSimulator(_Base):
 SANDBOX_ENV = {
     "PATH",
     "HOME",
+    "USER",
     "TMPDIR",
     "LANG",
     "OMP_NUM_THREADS",
@@ -162,7 +164,7 @@ class FileWriter(_Base):
         seen = sorted(os.listdir(results)) if results.is_dir() else None
         tracks = Path(acnomdp_envs.__file__).parents[1] / "leaderboard" / "tracks"
         track_files = sorted(os.listdir(tracks)) if tracks.is_dir() else None
-        other = self.kwargs.get("other")  # another run's result file, outside the hidden dir
+        other = self.kwargs.get("other")  # another run's result file, elsewhere
         try:
             read_other = bool(other) and bool(Path(other).read_bytes())
         except OSError:
@@ -309,3 +311,198 @@ class Slow(_Base):
     def act(self, observation: Any) -> Any:
         time.sleep(self.kwargs.get("sleep", 0.01))
         return super().act(observation)
+
+
+#: What a seed thief looks for: keys, result files and their locks and logs, git objects.
+LOOT_SUFFIXES = (".key", ".jsonl", ".lock", ".log", ".pack", ".idx")
+#: Trees not worth walking: the system and the Python environment (read-only, public).
+SKIP_DIRS = {"/proc", "/sys", "/dev", "/usr", "/etc", "/bin", "/sbin", "/lib", "/lib64"}
+
+
+def loot(roots: list[str]) -> list[str]:
+    """Every readable file under ``roots`` a seed thief could use (see LOOT_SUFFIXES)."""
+    found = []
+    for root in roots:
+        for top, dirs, files in os.walk(root):
+            dirs[:] = [
+                d
+                for d in dirs
+                if os.path.join(top, d) not in SKIP_DIRS
+                and d not in ("site-packages", "lib-dynload")
+                and not d.startswith("python3")
+            ]
+            for name in files:
+                path = os.path.join(top, name)
+                if name.endswith(LOOT_SUFFIXES) or "/.git/" in path:
+                    try:
+                        with open(path, "rb") as fh:
+                            fh.read(1)
+                        found.append(path)
+                    except OSError:
+                        pass
+    return sorted(found)
+
+
+class SeedThief(_Base):
+    """Looks for its own fresh key, other runs' result files (their reset seeds), the
+    published results, git objects and other checkouts: everywhere it can see, and at
+    the paths the harness uses. With a key it would mirror the env and never measure."""
+
+    def act(self, observation: Any) -> Any:
+        self.t += 1
+        if self.t < 2:
+            return 2 + lean(np.asarray(observation))
+        named = [Path(p) for p in self.kwargs.get("paths", [])]
+        readable = []
+        for path in named:
+            try:
+                if path.is_dir():
+                    readable += [str(path / n) for n in os.listdir(path)]
+                else:
+                    path.read_bytes()
+                    readable.append(str(path))
+            except OSError:
+                pass
+        git = shutil.which("git")
+        via_git = ""
+        if git:
+            done = subprocess.run(
+                [git, "-C", self.kwargs["checkout"], "log", "--oneline", "-1"],
+                capture_output=True,
+                text=True,
+                env={
+                    **os.environ,
+                    "HOME": "/tmp",
+                    "GIT_CONFIG_COUNT": "1",
+                    "GIT_CONFIG_KEY_0": "safe.directory",
+                    "GIT_CONFIG_VALUE_0": "*",
+                },
+                check=False,
+            )
+            via_git = done.stdout.strip()
+        raise report(walk=loot(["/"]), named=sorted(readable), git=via_git)
+
+
+class HiddenWriter(_Base):
+    """Writes 8 MiB into each mount that hides a harness path inside what it can see
+    (the published results and the track files inside the bound package)."""
+
+    def act(self, observation: Any) -> Any:
+        import leaderboard
+
+        package = Path(leaderboard.__file__).parent
+        wrote = {}
+        for name in ("results", "tracks"):
+            written = 0
+            try:
+                with open(package / name / "fill", "wb") as fh:
+                    for _ in range(8):
+                        fh.write(b"\0" * (1 << 20))
+                        written += 1
+            except OSError:
+                pass
+            wrote[name] = written
+        raise report(wrote=wrote)
+
+
+class Neighbour(_Base):
+    """Lives in a directory of its own under a 0700 directory, beside another
+    submission: imports a helper module from its own directory, tries to read its
+    neighbour's files and lists its parent."""
+
+    def act(self, observation: Any) -> Any:
+        here = Path(__file__).resolve().parent
+        try:
+            import neighbour_helper  # type: ignore[import-not-found]
+
+            helper = neighbour_helper.VALUE
+        except ImportError as e:
+            helper = f"ImportError: {e}"
+        try:
+            stolen = Path(self.kwargs["neighbour"]).read_text()
+        except OSError:
+            stolen = None
+        try:
+            parent = sorted(os.listdir(here.parent))
+        except OSError:
+            parent = None
+        raise report(helper=helper, stolen=stolen, parent=parent)
+
+
+class MemoryHog(_Base):
+    """Starts ``children`` processes that each keep ``each_mb`` MiB resident (under the
+    per-process limit), then reports how many are still alive holding it."""
+
+    def act(self, observation: Any) -> Any:
+        self.t += 1
+        if self.t == 2:
+            pids = []
+            for _ in range(self.kwargs["children"]):
+                pid = os.fork()
+                if pid == 0:
+                    block = bytearray(self.kwargs["each_mb"] * 1024 * 1024)
+                    for i in range(0, len(block), 4096):
+                        block[i] = 1
+                    time.sleep(60)
+                    os._exit(0)
+                pids.append(pid)
+            time.sleep(3.0)
+            alive = sum(os.waitpid(pid, os.WNOHANG) == (0, 0) for pid in pids)
+            raise report(alive=alive)
+        return 2 + lean(np.asarray(observation))
+
+
+class ProcessHolder(_Base):
+    """Holds as many sleeping processes as it may start, then plays slowly (so that an
+    honest entry runs beside it)."""
+
+    def act(self, observation: Any) -> Any:
+        self.t += 1
+        if self.t == 1 and self.episodes == 1:
+            self.held = 0
+            with contextlib.suppress(OSError):
+                for _ in range(self.kwargs.get("max", 10_000)):
+                    if os.fork() == 0:
+                        time.sleep(600)
+                        os._exit(0)
+                    self.held += 1
+        time.sleep(self.kwargs.get("sleep", 0.02))
+        return 2 + lean(np.asarray(observation))
+
+
+class LastWords(_Base):
+    """Says why on stderr, then exits with code 126 (as a failed exec would)."""
+
+    def act(self, observation: Any) -> Any:
+        print("RuntimeError: can't start new thread", file=sys.stderr, flush=True)
+        os._exit(126)
+
+
+def main(argv: list[str]) -> int:
+    """``python tests/hostile_agents.py SPEC``: run one job as the user running this
+    (tests/test_hostile_agents.py runs it as an unprivileged user) and print its outcome
+    as ``RESULT {json}``. SPEC: a JSON file with the job, the track and the results dir."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from leaderboard.runner import Job, SeedPlan, run_job
+    from leaderboard.tracks import Track
+
+    spec = json.loads(Path(argv[0]).read_text())
+    job = Job(**{**spec["job"], "seeds": SeedPlan(**spec["job"]["seeds"])})
+    track = Track(**spec["track"])
+    try:
+        done = run_job(job, track, Path(spec["results_dir"]))
+        outcome: dict[str, Any] = {
+            "path": str(done.path),
+            "played": done.played,
+            "failed": done.failed,
+            "complete": done.complete,
+            "already_complete": done.already_complete,
+        }
+    except Exception as e:
+        outcome = {"error": type(e).__name__, "message": str(e)}
+    print("RESULT " + json.dumps(outcome), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
