@@ -12,6 +12,9 @@ Examples::
 
     # rebuild LEADERBOARD.md and site/index.html from result files
     acnomdp-leaderboard build --results-dir runs/leaderboard/results
+
+    # maintainers: a fresh secret key for a new evaluation season
+    acnomdp-leaderboard new-key ~/keys/season-2.key
 """
 
 from __future__ import annotations
@@ -19,7 +22,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import ctypes
+import difflib
+import importlib.util
 import json
+import os
 import queue
 import signal
 import sys
@@ -33,7 +39,16 @@ from typing import Any
 from leaderboard.names import check_name
 from leaderboard.report import html_page, load_track_results, markdown
 from leaderboard.results import PUBLISHED_RESULTS_DIR, ResultFileError, read_results
-from leaderboard.runner import Job, JobReport, SeedPlan, result_path, run_job
+from leaderboard.runner import (
+    Job,
+    JobReport,
+    SeedPlan,
+    SpentKeyError,
+    check_key_unpublished,
+    result_path,
+    run_job,
+)
+from leaderboard.seeds import fingerprint, new_key_file, read_key
 from leaderboard.tracks import DEFAULT_TRACK, Track, available_tracks, load_track
 
 HERE = Path(__file__).resolve().parent
@@ -219,15 +234,54 @@ def _ray_address_known() -> bool:
     return bool(os.environ.get("RAY_ADDRESS"))
 
 
+def _no_symlinks(*paths: Path) -> None:
+    for path in paths:
+        if path.is_symlink():
+            raise ValueError(f"refusing to write through a symlink: {path} -> {os.readlink(path)}")
+
+
+def _write_text(path: Path, text: str) -> None:
+    """Write ``path`` (never through a symlink planted there)."""
+    _no_symlinks(path)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+    with open(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+
+
 def build(tracks: list[Track], results_dir: Path, out_dir: Path) -> str:
-    """Write LEADERBOARD.md and site/index.html for ``tracks``; return the Markdown."""
+    """Write LEADERBOARD.md and site/index.html for ``tracks``; return the Markdown.
+
+    Refuses (``ValueError``) a results directory that does not exist and a symlink where
+    it writes (the out-dir, its site/ and the two files)."""
+    if not Path(results_dir).is_dir():
+        raise ValueError(f"--results-dir: no such directory: {results_dir}")
+    _no_symlinks(out_dir, out_dir / "site")
     loaded = [(t, *load_track_results(t, results_dir)) for t in tracks]
     text = markdown(loaded)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "LEADERBOARD.md").write_text(text + "\n")
+    _write_text(out_dir / "LEADERBOARD.md", text + "\n")
     (out_dir / "site").mkdir(exist_ok=True)
-    (out_dir / "site" / "index.html").write_text(html_page(loaded))
+    _write_text(out_dir / "site" / "index.html", html_page(loaded))
     return text
+
+
+def installed_package_problem() -> str | None:
+    """Why ``--publish`` may not write into the package here (``None``: a checkout)."""
+    if any(part in ("site-packages", "dist-packages") for part in HERE.parts):
+        return (
+            f"--publish writes the package's tracked files, but leaderboard is installed at "
+            f"{HERE} (not a checkout); run it from a git checkout installed with "
+            "`pip install -e .`"
+        )
+    return None
+
+
+def _baselines_missing() -> str | None:
+    """The first package the trained reference entries need that is not installed."""
+    for name in ("torch",):
+        if importlib.util.find_spec(name) is None:
+            return name
+    return None
 
 
 def compare_with_published(tracks: list[Track], results_dir: Path) -> tuple[str, bool]:
@@ -271,7 +325,34 @@ def _clear_scratch(jobs: Sequence[tuple[Job, Track]], results_dir: Path) -> None
 
 
 def _tracks(name: str) -> list[Track]:
-    return [load_track(n) for n in available_tracks()] if name == "all" else [load_track(name)]
+    if name == "all":
+        return [load_track(n) for n in available_tracks()]
+    if name not in available_tracks():
+        if name.endswith(".json") or os.sep in name:
+            if not Path(name).is_file():
+                raise ValueError(f"no such file: {name}")
+        else:
+            close = difflib.get_close_matches(name, available_tracks(), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ValueError(
+                f"unknown track {name!r}{hint} (tracks: {', '.join(available_tracks())}, "
+                "all, or a track file)"
+            )
+    return [load_track(name)]
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Appends an option's default once, where its help does not already say it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (
+            "default" in text
+            or not action.option_strings
+            or action.default in (None, False, argparse.SUPPRESS)
+        ):
+            return text
+        return text + " (default: %(default)s)"
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -279,7 +360,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="acnomdp-leaderboard",
         description=(__doc__ or "").split("\n")[0],
         allow_abbrev=False,
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_Formatter,
     )
     sub = parser.add_subparsers(dest="command", required=True)
     common = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
@@ -312,7 +393,7 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="replay episodes that started and never finished (default: they count as failed)",
     )
-    formatter = argparse.ArgumentDefaultsHelpFormatter
+    formatter = _Formatter
     ref = sub.add_parser(
         "reference",
         parents=[common, evaluation],
@@ -370,6 +451,13 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="development: the public seed schedule an agent could predict (labelled on the board)",
     )
+    key = sub.add_parser(
+        "new-key",
+        help="maintainers: make a fresh secret seed key for a new season (owner-only file)",
+        formatter_class=formatter,
+        allow_abbrev=False,
+    )
+    key.add_argument("file", type=Path, help="the key file to create (must not exist)")
     bld = sub.add_parser(
         "build",
         parents=[common],
@@ -388,6 +476,12 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    if args.command == "new-key":
+        if args.file.exists() or args.file.is_symlink():
+            parser.error(f"{args.file} exists; a key file is never overwritten")
+        made = new_key_file(args.file)
+        print(f"new seed key {fingerprint(made)} in {args.file} (owner-only; keep it secret)")
+        return 0
     if args.workers < 1:
         parser.error(f"--workers must be >= 1; got {args.workers}")
     try:
@@ -409,6 +503,24 @@ def main(argv: list[str] | None = None) -> int:
             args.out_dir = scratch_dir() / "published" if published else scratch_dir()
         else:
             args.out_dir = args.results_dir if args.command == "reference" else scratch_dir()
+    if publish and installed_package_problem():
+        parser.error(str(installed_package_problem()))
+    if args.command == "build" and not args.results_dir.is_dir():
+        parser.error(f"--results-dir: no such directory: {args.results_dir}")
+    if args.command == "reference" and _baselines_missing():
+        print(
+            f"error: the reference entries need {_baselines_missing()}: "
+            "pip install 'acnomdp-envs[baselines]'",
+            file=sys.stderr,
+        )
+        return 2
+    if getattr(args, "seed_key", None):
+        try:
+            check_key_unpublished(read_key(args.seed_key))
+        except SpentKeyError as e:
+            parser.error(f"--seed-key: {e}")
+        except (OSError, ValueError) as e:
+            parser.error(f"--seed-key: {e}")
     jobs: list[tuple[Job, Track]] = []
     sandbox = not getattr(args, "no_sandbox", False)
     retry = getattr(args, "retry_interrupted", False)
@@ -466,12 +578,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     # The published board always holds every track (a partial one would drop the others).
     board_tracks = _tracks("all") if publish else tracks
-    print(build(board_tracks, args.results_dir, args.out_dir))
+    try:
+        print(build(board_tracks, args.results_dir, args.out_dir))
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     status = 0
     if args.command == "reference" and not publish:
         text, ok = compare_with_published(tracks, args.results_dir)
         print(text)
         status |= 0 if ok else 1
+    for report in reports:
+        if report.already_complete:
+            print(f"{report.path}: already complete (nothing to play)", file=sys.stderr)
     failed = [r for r in reports if r.failed]
     for report in failed:
         print(f"error: {report.path.name}: {report.failed} failed episode(s)", file=sys.stderr)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -329,6 +330,15 @@ def test_cli_run_and_build(
     assert 'id="table-cartpole-paper"' in page and "<svg" in page
     with pytest.raises(SystemExit):
         main(["run", "--agent", "x:Y", "--entry", "e", "--track", "no-such-track"])
+    again = ["run", "--agent", f"{LEAN}:LeanAgent", "--entry", "lean", "--workers", "1"]
+    again += ["--results-dir", str(tmp_path / "r"), "--out-dir", str(tmp_path / "o")]
+    assert main([*again, "--agent-kwargs", '{"every": 3}']) == 0
+    assert "already complete" in capsys.readouterr().err
+    assert main([*again, "--agent-kwargs", '{"every": 2}']) == 1
+    assert "results exist for other agent kwargs; use another --entry" in (
+        capsys.readouterr().err.replace(" (differs in ['agent_kwargs'])", "")
+    )
+    assert list((tmp_path / "r").rglob("*.lock")) == []  # no lock file left behind
 
 
 @needs_sandbox
@@ -386,9 +396,15 @@ def test_sb3_adapter_scores_a_saved_model(track: Track, tmp_path: Path) -> None:
     env = gym.make("ACNOMDP-CartPole-v0")
     model = sb3.DQN("MlpPolicy", env, learning_starts=50, buffer_size=1000, seed=0, device="cpu")
     model.learn(200)
-    model.save(tmp_path / "dqn.zip")
-    job = Job("sb3", "leaderboard.adapters:SB3Agent", weights=str(tmp_path / "dqn.zip"))
-    records = _episodes(run_job(job, replace(track, seeds=[1]), tmp_path))
+    # The weights are read as the agent's uid: not from pytest's owner-only /tmp dir.
+    shared = ROOT / "runs" / f"sb3-{time.time_ns()}"
+    shared.mkdir(parents=True)
+    try:
+        model.save(shared / "dqn.zip")
+        job = Job("sb3", "leaderboard.adapters:SB3Agent", weights=str(shared / "dqn.zip"))
+        records = _episodes(run_job(job, replace(track, seeds=[1]), tmp_path))
+    finally:
+        shutil.rmtree(shared)
     assert records[0]["status"] == "ok" and records[0]["env_steps"] > 0
     header = read_results(result_path(tmp_path, replace(track, seeds=[1]), "sb3")).header
     assert len(header["weights_sha256"]) == 64
@@ -475,7 +491,7 @@ def test_cli_exit_codes_and_nothing_left_behind(
     non-zero; the interface comes from the agent class."""
     common = ["--results-dir", str(tmp_path / "r"), "--out-dir", str(tmp_path / "o")]
     assert main(["run", "--agent", f"{LEAN}:NoSuchAgent", "--entry", "typo", *common]) == 1
-    assert not (tmp_path / "r" / "cartpole-paper" / "typo.jsonl").exists()
+    assert list((tmp_path / "r" / "cartpole-paper").iterdir()) == []  # no key, no lock
     assert "could not be loaded" in capsys.readouterr().err
     assert main(["run", "--agent", f"{AGENTS}:CrashAgent", "--entry", "crash", *common]) == 1
     assert "10 failed episode(s)" in capsys.readouterr().err  # every 2nd of 20 crashes
@@ -510,3 +526,117 @@ def test_methods_rank_over_runs_with_normalized_scores(track: Track, tmp_path: P
     assert normalized == pytest.approx(track.normalize((210.0 * 3 + 213.4 * 3) / 6), abs=0.01)
     bare = replace(track, references={})
     assert "n/a" in build([bare], tmp_path, tmp_path / "out2")
+
+
+def test_cli_help_states_each_default_once(capsys: pytest.CaptureFixture[str]) -> None:
+    """No option's help repeats its default or prints "(default: None)"."""
+    for command in ("run", "reference", "build", "new-key"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = capsys.readouterr().out
+        assert "(default: None)" not in text and "(default: False)" not in text
+        for option in re.split(r"\n  (?=-)", text):
+            assert option.count("default") <= 1, option
+
+
+def test_cli_says_what_is_wrong(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A missing track file, a misspelt track, a missing --results-dir, a symlink in
+    --out-dir: each refused with what is wrong."""
+    with pytest.raises(SystemExit) as exit_info:
+        main(["build", "--track", str(tmp_path / "missing.json")])
+    assert exit_info.value.code == 2
+    assert f"no such file: {tmp_path / 'missing.json'}" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["build", "--track", "cartpole-papr"])
+    assert "did you mean 'cartpole-paper'?" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["build", "--results-dir", "/nonexistent", "--out-dir", str(tmp_path / "o")])
+    assert exit_info.value.code == 2
+    assert "no such directory: /nonexistent" in capsys.readouterr().err
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "LEADERBOARD.md").symlink_to(tmp_path / "victim")
+    assert main(["build", "--results-dir", str(tmp_path), "--out-dir", str(out)]) == 2
+    assert "through a symlink" in capsys.readouterr().err
+    assert not (tmp_path / "victim").exists()
+
+
+def test_reference_without_torch_is_one_hint(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Without torch, ``reference`` says in one line what to install."""
+    from leaderboard import evaluate
+
+    monkeypatch.setattr(evaluate, "_baselines_missing", lambda: "torch")
+    assert main(["reference"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: the reference entries need torch: pip install 'acnomdp-envs[baselines]'"]
+
+
+def test_publish_refuses_an_installed_package(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--publish`` from an installed (non-editable) package writes nothing there."""
+    from leaderboard import evaluate
+
+    fake = Path("/usr/lib/python3/site-packages/leaderboard")
+    monkeypatch.setattr(evaluate, "HERE", fake)
+    for argv in (["build", "--publish"], ["reference", "--publish", "--seed-key", "k"]):
+        with pytest.raises(SystemExit):
+            main(argv)
+        assert "not a checkout" in capsys.readouterr().err
+
+
+def test_new_key_and_a_spent_key(
+    track: Track,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """``new-key`` makes an owner-only key and never overwrites one; ``run --seed-key``
+    refuses a key recorded in a published result file, before anything runs."""
+    from leaderboard import results
+    from leaderboard.seeds import fingerprint, read_key
+
+    key = tmp_path / "season.key"
+    assert main(["new-key", str(key)]) == 0
+    assert key.stat().st_mode & 0o777 == 0o600
+    assert fingerprint(read_key(key)) in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["new-key", str(key)])
+    assert "never overwritten" in capsys.readouterr().err
+    published = tmp_path / "published"
+    header = {
+        "entry": "old",
+        "method": "old",
+        "run": "0",
+        "agent": "m:A",
+        "weights_sha256": None,
+        "interface": "measure",
+        "action_encoding": "flat",
+        "track": track.name,
+        "track_sha256": track.sha256,
+        "sandbox": "none",
+        "seed_mode": "secret",
+        "key_fingerprint": fingerprint(read_key(key)),
+        "limits": {},
+    }
+    ResultWriter(published / track.name / "old.jsonl", header).close()
+    monkeypatch.setattr(results, "PUBLISHED_RESULTS_DIR", published)
+    common = ["--results-dir", str(tmp_path / "r"), "--out-dir", str(tmp_path / "o")]
+    with pytest.raises(SystemExit) as exit_info:
+        main(
+            [
+                "run",
+                "--agent",
+                f"{LEAN}:LeanAgent",
+                "--entry",
+                "new",
+                "--seed-key",
+                str(key),
+                *common,
+            ]
+        )
+    assert exit_info.value.code == 2
+    assert "seeds of this key are published; start a new season" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
