@@ -194,6 +194,10 @@ class ProgressBar(Callback):
 
     def on_end(self, trainer: Trainer) -> None:
         if self.bar is not None:
+            # the steps of an episode the budget cut short are never logged: count them
+            # here, so a finished run's bar reaches its total
+            self.bar.update(trainer.env_steps - self.shown)
+            self.shown = trainer.env_steps
             self.bar.close()
             self.bar = None
 

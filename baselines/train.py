@@ -631,6 +631,88 @@ class Trainer:
 
 DEFAULT_ENV, DEFAULT_AGENT = "ACNOMDP-CartPole-v0", "dmsoa"
 
+#: What a run writes into its folder: a folder holding any of these is a run, which a
+#: new run may replace only with ``--overwrite`` (``--resume`` continues it).
+RUN_FILES = (
+    "episodes.jsonl",
+    "train.jsonl",
+    "validation.jsonl",
+    "checkpoint.pt",
+    "best.pt",
+    "weights.pt",
+    "summary.json",
+    "eval.json",
+    "eval_best.json",
+)
+
+#: The allowed range of each numeric setting, ``(low, high)`` inclusive (``None``: no
+#: bound); a value outside it given on the command line is a usage error naming the flag.
+LIMITS: dict[str, tuple[float | None, float | None]] = {
+    # RunConfig
+    "seed": (0, None),
+    "total_env_steps": (1, None),
+    "eval_episodes": (0, None),
+    "validation_interval": (0, None),  # 0: no validation
+    "validation_episodes": (1, None),
+    "checkpoint_interval": (1, None),
+    "log_interval": (1, None),
+    "torch_threads": (1, None),
+    # DQNConfig
+    "gamma": (0.0, 1.0),
+    "lr": (0.0, None),  # > 0 (EXCLUSIVE)
+    "buffer_size": (1, None),
+    "batch_size": (1, None),
+    "learning_starts": (0, None),
+    "train_freq": (1, None),
+    "gradient_steps": (1, None),
+    "target_update_interval": (1, None),
+    "tau": (0.0, 1.0),  # (0, 1] (EXCLUSIVE)
+    "n_step": (1, None),
+    "eps_start": (0.0, 1.0),
+    "eps_final": (0.0, 1.0),
+    "eps_decay_steps": (0, None),
+    "per_alpha": (0.0, None),
+    "per_beta0": (0.0, 1.0),
+    "per_beta_steps": (0, None),
+    "per_eps": (0.0, None),
+    "max_grad_norm": (0.0, None),  # 0: no clipping
+    "frame_stack": (1, None),
+    "hidden_sizes": (1, None),  # each layer
+}
+#: The settings whose lower bound is excluded.
+EXCLUSIVE = {"lr", "tau"}
+
+
+def check_limits(values: dict[str, Any]) -> None:
+    """Raise ``ValueError`` naming the flag of the first value outside :data:`LIMITS`.
+
+    Example:
+        >>> check_limits({"total_env_steps": 3000, "lr": 1e-4})
+        >>> check_limits({"total_env_steps": -5})
+        Traceback (most recent call last):
+        ...
+        ValueError: argument --total-env-steps: must be >= 1; got -5
+    """
+    for name, value in values.items():
+        if name not in LIMITS:
+            continue
+        low, high = LIMITS[name]
+        for item in value if isinstance(value, tuple | list) else (value,):
+            if not isinstance(item, int | float) or isinstance(item, bool):
+                continue
+            below = low is not None and (item <= low if name in EXCLUSIVE else item < low)
+            bad = below or (high is not None and item > high)
+            if bad or item != item:  # NaN is never in range
+                flag = "--" + name.replace("_", "-")
+                opening = "(" if name in EXCLUSIVE else "["
+                if low is not None and high is not None:
+                    allowed = f"in {opening}{low:g}, {high:g}]"
+                elif low is not None:
+                    allowed = f"{'>' if name in EXCLUSIVE else '>='} {low:g}"
+                else:
+                    allowed = f"<= {high:g}"
+                raise ValueError(f"argument {flag}: must be {allowed}; got {value!r}")
+
 
 def build_parser(
     env: str = DEFAULT_ENV, agent: str = DEFAULT_AGENT, variant: str = ""
@@ -681,13 +763,20 @@ def build_parser(
         help="continue from <out-dir>/checkpoint.pt, or from the checkpoint file given "
         "(a compact one refills the replay first) (default: off, a fresh run)",
     )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="start afresh in an out-dir that holds a run, deleting its logs, checkpoint "
+        "and weights (default: off: such an out-dir is refused unless --resume)",
+    )
     add_config_flags(parser, RunConfig, skip={"env_id", "agent"}, defaults=run, title="run")
     add_config_flags(parser, DQNConfig, skip=set(), defaults=dqn, title="learner")
     return parser
 
 
-def parse_args(argv: list[str] | None = None) -> tuple[RunConfig, DQNConfig, bool | str]:
-    """Parse the command line into configs (env/agent defaults, then the flags)."""
+def _parse(
+    argv: list[str] | None,
+) -> tuple[argparse.ArgumentParser, argparse.Namespace, RunConfig, DQNConfig]:
     pre = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
     pre.add_argument("--env", default=DEFAULT_ENV)
     pre.add_argument("--agent", default=DEFAULT_AGENT)
@@ -700,17 +789,47 @@ def parse_args(argv: list[str] | None = None) -> tuple[RunConfig, DQNConfig, boo
     args = parser.parse_args(argv)
     try:
         run, dqn = get_config(args.env, args.agent, args.config)
-        run = apply_overrides(run, collect_overrides(args, RunConfig))
-        dqn = apply_overrides(dqn, collect_overrides(args, DQNConfig))
+        run_flags, dqn_flags = (
+            collect_overrides(args, RunConfig),
+            collect_overrides(args, DQNConfig),
+        )
+        run = apply_overrides(run, run_flags)
+        dqn = apply_overrides(dqn, dqn_flags)
+        given = [*run_flags, *dqn_flags]
+        check_limits({name: getattr(run if name in run_flags else dqn, name) for name in given})
     except Exception as exc:
         parser.error(str(exc))
+    if args.resume and args.overwrite:
+        parser.error("--resume and --overwrite exclude each other")
+    return parser, args, run, dqn
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[RunConfig, DQNConfig, bool | str]:
+    """Parse the command line into configs (env/agent defaults, then the flags)."""
+    _, args, run, dqn = _parse(argv)
     return run, dqn, args.resume
 
 
+def existing_run(out_dir: Path) -> list[str]:
+    """The files of a run already in ``out_dir`` (:data:`RUN_FILES`), if any."""
+    return [name for name in RUN_FILES if (out_dir / name).exists()]
+
+
 def main(argv: list[str] | None = None) -> None:
-    """CLI entry point."""
-    run, dqn, resume = parse_args(argv)
-    summary = Trainer(run, dqn).train(resume=resume)
+    """CLI entry point. An out-dir that holds a run is refused unless ``--resume``
+    continues it or ``--overwrite`` replaces it (its files are deleted first)."""
+    parser, args, run, dqn = _parse(argv)
+    out_dir = Path(run.out_dir) if run.out_dir else default_out_dir(run)
+    found = existing_run(out_dir)
+    if found and not args.resume and not args.overwrite:
+        parser.error(
+            f"{out_dir} holds a run ({', '.join(found)}): pass --resume to continue it, "
+            "--overwrite to start afresh (deleting it), or another --out-dir"
+        )
+    if args.overwrite:
+        for name in found:
+            (out_dir / name).unlink()
+    summary = Trainer(run, dqn).train(resume=args.resume)
     json.dump(
         {k: summary[k] for k in ("env_steps", "decisions", "episodes", "eval")},
         sys.stdout,
