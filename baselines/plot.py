@@ -70,6 +70,20 @@ def binned(rows: list[dict[str, Any]], edges: np.ndarray) -> dict[str, np.ndarra
     return out
 
 
+def steps_label(steps: float) -> str:
+    """A short tick label for an env-step count.
+
+    Example:
+        >>> [steps_label(x) for x in (0, 25_000, 150_000, 1_500_000)]
+        ['0', '25k', '150k', '1.5M']
+    """
+    if abs(steps) >= 1_000_000:
+        return f"{steps / 1_000_000:g}M"
+    if abs(steps) >= 1_000:
+        return f"{steps / 1_000:g}k"
+    return f"{steps:g}"
+
+
 def curves(task_dir: Path, out: Path, bins: int = 40) -> Path:
     """Draw the learning curves of every agent under ``task_dir``."""
     import matplotlib
@@ -115,9 +129,14 @@ def curves(task_dir: Path, out: Path, bins: int = 40) -> Path:
                 mean, std = np.nanmean(data, axis=0), np.nanstd(data, axis=0)
             ax.plot(xs, mean, label=label)
             ax.fill_between(xs, mean - std, mean + std, alpha=0.25)
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
+
     for key, ax in axes.items():
         ax.set_xlabel("env steps")
         ax.set_ylabel(panels[key])
+        # at most 6 ticks, labelled 50k / 1.5M: full numbers ran into each other
+        ax.xaxis.set_major_locator(MaxNLocator(6))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: steps_label(x)))
         if not ax.lines:
             ax.set_visible(False)
     axes["costed"].legend()
