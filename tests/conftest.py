@@ -18,6 +18,13 @@ INTEGRATION = {
     "tests/test_baselines.py::test_seed_sweep_on_ray_equals_the_local_sweep",
     # the leaderboard's Ray executor against the local pool
     "tests/test_leaderboard.py::test_ray_executor_runs_the_same_jobs",
+    # Pong replays: 2 x 700 recorded Pong env steps through both replay layouts (~35 s)
+    "tests/test_replay.py::test_pong_batches_equal_the_stacked_layout",
+    # short training runs end to end (~10-20 s each; the units they combine stay in the
+    # default lane)
+    "tests/test_baselines.py::test_validation_keeps_the_best_weights_and_leaves_training_alone",
+    "tests/test_baselines.py::test_plots_draw_curves_and_raster",
+    "tests/test_baselines.py::test_tiny_training_beats_random_on_trivial_env",
 }
 
 
