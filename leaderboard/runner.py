@@ -250,11 +250,42 @@ def _env_error(env: gym.Env[Any, Any], call: str, error: Exception) -> EnvError:
     return EnvError(f"{env.spec.id if env.spec else env}: {call} raised {error!r}")
 
 
+class Pacer:
+    """Answers every decision a whole number of quanta after the agent's reply, so that
+    response latency tells the agent nothing about the hidden state (a LunarLander leg
+    on the ground makes the Box2D step 2x slower: 120 vs 55 us median here).
+
+    A step that takes longer than ``quantum_s`` is answered at the next multiple of it:
+    only such a step (on a loaded machine, mostly scheduling noise) can be timed.
+
+    Example:
+        >>> pacer = Pacer(quantum_s=0.001)
+        >>> start = time.perf_counter(); pacer.wait(start)
+        >>> time.perf_counter() - start >= 0.001
+        True
+    """
+
+    def __init__(self, quantum_s: float = 250e-6) -> None:
+        self.quantum_s = quantum_s
+
+    def wait(self, since: float) -> None:
+        """Return at the first multiple of ``quantum_s`` after ``since`` (when the
+        agent's reply was read) that has not passed yet."""
+        elapsed = time.perf_counter() - since
+        left = self.quantum_s * (1 + elapsed // self.quantum_s) - elapsed
+        time.sleep(left)
+
+
+#: The pacing grid of official runs (``None`` turns pacing off, for measurements).
+PACING_GRID_S: float | None = 1e-3
+
+
 def play_episode(
     env: gym.Env[Any, Any],
     agent: AgentProcess,
     seeds: tuple[int, int],
     episode_timeout_s: float,
+    pacer: Pacer | None = None,
 ) -> EpisodeGroundTruth:
     """One episode, one round trip per decision: the agent sees only the observation,
     the reward paid, the done flags and the agent-visible info -- and a seed of its own,
@@ -273,10 +304,13 @@ def play_episode(
         raise _env_error(env, "env.reset", e) from e
     action = agent.start(seeds[1], obs)
     while True:
+        replied = time.perf_counter()
         try:
             obs, reward, terminated, truncated, info = env.step(action)
         except Exception as e:  # the action was checked against the space: the env's failure
             raise _env_error(env, "env.step", e) from e
+        if pacer is not None:
+            pacer.wait(replied)
         if terminated or truncated:
             agent.end(float(reward), bool(terminated), bool(truncated), info)
             break
@@ -588,6 +622,7 @@ def _run(
             "agent_kwargs": job.agent_kwargs,
             "agent_sha256": agent_sha256(factory.locations),
         }
+        pacer = Pacer(PACING_GRID_S) if job.sandbox and PACING_GRID_S else None
         with ResultWriter(path, header, lock) as writer:
             report = JobReport(writer.path, already_complete=writer.complete)
             _settle_interrupted(writer, job, seeds)
@@ -603,7 +638,7 @@ def _run(
                 try:
                     if agent is None:
                         agent = factory.ready(env, interface, encoding)
-                    truth = play_episode(env, agent, episode_seeds, track.episode_timeout_s)
+                    truth = play_episode(env, agent, episode_seeds, track.episode_timeout_s, pacer)
                     record = episode_record(
                         track, truth, interface, key, episode_seeds, time.perf_counter() - start
                     )

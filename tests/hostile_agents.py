@@ -506,3 +506,34 @@ def main(argv: list[str]) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main(sys.argv[1:]))
+
+
+class LatencyProbe(_Base):
+    """Never measures (random engine actions from its own seed) and times every
+    decision: the time from its reply to the next request, per step, printed with its
+    actions at the end of each episode (``LATENCY {json}``) for the test to match with
+    the hidden state it never saw."""
+
+    def reset(self, seed: int | None) -> None:
+        super().reset(seed)
+        self.rng = np.random.default_rng(seed)
+        self.actions: list[int] = []
+        self.latency_us: list[float] = []
+        self.replied: float | None = None
+
+    def act(self, observation: Any) -> Any:
+        now = time.perf_counter()
+        if self.replied is not None:
+            self.latency_us.append(round(1e6 * (now - self.replied), 1))
+        action = int(self.rng.integers(4))  # 0-3: an engine, never measure
+        self.actions.append(action)
+        self.replied = time.perf_counter()
+        return action
+
+    def observe(self, reward: float, terminated: bool, truncated: bool, info: Any) -> None:
+        if terminated or truncated:
+            now = time.perf_counter()
+            if self.replied is not None:
+                self.latency_us.append(round(1e6 * (now - self.replied), 1))
+            line = {"actions": self.actions, "latency_us": self.latency_us}
+            print("LATENCY " + json.dumps(line), flush=True)
