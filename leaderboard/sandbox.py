@@ -745,7 +745,10 @@ class AgentProcess:
         agent_name: ``"package.module:Class"`` or ``"file.py:Class"``.
         limits: The resource limits.
         sandbox: ``False`` runs the agent without the sandbox (unofficial results).
-        hide: Paths the agent must not see (results, tracks, keys).
+        view: What the sandbox shows besides the system and the Python environment
+            (the agent's directory, its weights copy) and the harness paths it hides;
+            as root each process gets a uid of its own (:class:`UidSlot`) and, where
+            one can be made, a cgroup (:class:`Cgroup`).
         log: Where its stdout/stderr go (size-capped).
         timeout_s: Seconds one decision may take; ``startup_timeout_s`` for start-up.
 
