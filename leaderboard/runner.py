@@ -399,10 +399,10 @@ def locate_agent(agent: str) -> AgentLocation:
     in_cwd = spec is not None
     if spec is None:
         spec = importlib.util.find_spec(top)  # a top-level name: imports nothing
-    if spec is None or spec.origin in (None, "built-in", "frozen"):
+    locations = [Path(p) for p in (spec.submodule_search_locations or [])] if spec else []
+    if spec is None or spec.origin in ("built-in", "frozen") or not (spec.origin or locations):
         return AgentLocation(agent, (), Path("/tmp"), None)
-    locations = [Path(p) for p in (spec.submodule_search_locations or [])]
-    origin = Path(spec.origin) if spec.origin else None
+    origin = Path(spec.origin) if spec.origin else None  # None: a namespace package
     package = locations[0] if locations else origin
     source = None
     if locations:
