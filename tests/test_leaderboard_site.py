@@ -113,3 +113,11 @@ def test_page_fits_a_phone_screen(site: Path, browser: DevTools) -> None:
     assert page_errors(browser.events) == []
     widths = browser.evaluate(session, "[document.documentElement.scrollWidth, window.innerWidth]")
     assert widths[0] <= widths[1], widths
+    # a link of the contents brings its track's section to the top of the screen
+    last = browser.evaluate(session, "document.querySelector('nav#contents li:last-child a').hash")
+    browser.evaluate(session, f"document.querySelector('a[href=\"{last}\"]').click(), 1")
+    browser.drain(0.5)
+    top = browser.evaluate(
+        session, f"document.getElementById('{last[1:]}').getBoundingClientRect().top"
+    )
+    assert abs(top) < 5, (last, top)
