@@ -4,6 +4,7 @@ episode."""
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -102,4 +103,31 @@ print("weights checked:", checked)
     )
     assert weights.returncode == 0, weights.stderr[-2000:]
     assert int(weights.stdout.split(":")[1]) >= 20, weights.stdout
+    # every python block of the README and the docs, each in a fresh namespace, run by
+    # the wheel's interpreter from the empty work dir (tests/test_doc_blocks.py runs them
+    # from the checkout)
+    from tests.test_doc_blocks import PYTHON
+
+    runner = tmp_path / "run_blocks.py"
+    runner.write_text(
+        "import json, sys, traceback\n"
+        "failed = []\n"
+        "for name, block in json.load(open(sys.argv[1])):\n"
+        "    try:\n"
+        "        exec(compile(block, name, 'exec'), {'__name__': '__main__'})\n"
+        "    except BaseException:\n"
+        "        failed.append(name + ': ' + traceback.format_exc(limit=2))\n"
+        "print('\\n'.join(failed) or 'all blocks ran')\n"
+        "sys.exit(1 if failed else 0)\n"
+    )
+    blocks = tmp_path / "blocks.json"
+    blocks.write_text(json.dumps([(f"{n} block {i}", b) for n, i, b in PYTHON]))
+    docs = subprocess.run(
+        [str(venv / "bin" / "python"), str(runner), str(blocks)],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert docs.returncode == 0, (docs.stdout + docs.stderr)[-3000:]
     assert not any(Path(site).glob("leaderboard/results/*/*.lock"))
