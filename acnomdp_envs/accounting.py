@@ -118,12 +118,12 @@ class RewardAccountant:
             the caller records each decision with :meth:`end_decision`.
 
     Example:
-        >>> acc = RewardAccountant(cost=1.1, cost_model="bonus", reward_mode="defer")
-        >>> acc.pay(1.0, measured=False, done=False)  # (paid, intrinsic, extrinsic)
+        >>> accountant = RewardAccountant(cost=1.1, cost_model="bonus", reward_mode="defer")
+        >>> accountant.pay(1.0, measured=False, done=False)  # (paid, intrinsic, extrinsic)
         (1.1, 1.1, 0.0)
-        >>> acc.pay(1.0, measured=True, done=False)  # the held 1.0 is paid now
+        >>> accountant.pay(1.0, measured=True, done=False)  # the held 1.0 is paid now
         (2.0, 0.0, 2.0)
-        >>> acc.snapshot().extrinsic_return
+        >>> accountant.snapshot().extrinsic_return
         2.0
     """
 
@@ -196,9 +196,9 @@ class RewardAccountant:
         and their own keys. Nothing of the ground truth is in it.
 
         Example:
-            >>> acc = RewardAccountant(cost=0.5, cost_model="bonus", reward_mode="withhold")
-            >>> paid, intrinsic, extrinsic = acc.pay(2.0, measured=False, done=False)
-            >>> acc.step_info(False, intrinsic, extrinsic, 1)["episode_env_steps"]
+            >>> accountant = RewardAccountant(cost=0.5, cost_model="bonus", reward_mode="withhold")
+            >>> paid, intrinsic, extrinsic = accountant.pay(2.0, measured=False, done=False)
+            >>> accountant.step_info(False, intrinsic, extrinsic, 1)["episode_env_steps"]
             1
         """
         return decision_info(

@@ -66,6 +66,13 @@ class _Codec:
             self._n = int(control_space.n)
             self._start = int(control_space.start)
 
+    def _decode_all(self) -> tuple[Any, ...]:
+        """Every flat Discrete action decoded, by index (empty for other encodings): the
+        lookup table :attr:`decoded` that :meth:`decode` fills once."""
+        if not self.flat_discrete:
+            return ()
+        return tuple(self.decode(a) for a in range(int(self.space.n)))  # type: ignore[attr-defined]
+
     def invalid(self, action: Any) -> InvalidActionError:
         return InvalidActionError(f"action {action!r} is not in the action space {self.space}")
 
@@ -85,11 +92,11 @@ class _Codec:
     def _split_tuple(self, action: Any) -> tuple[Any, Any]:
         if not isinstance(action, (tuple, list)) or len(action) != 2:
             raise self.invalid(action)
-        control, second = action
+        control, choice = action
         assert isinstance(self.space, spaces.Tuple)
-        if not self.control_space.contains(control) or not self.space[1].contains(second):
+        if not self.control_space.contains(control) or not self.space[1].contains(choice):
             raise self.invalid(action)
-        return control, second
+        return control, choice
 
 
 class MeasureActionCodec(_Codec):
@@ -113,6 +120,8 @@ class MeasureActionCodec(_Codec):
             self.space = self._box_with_extra_dim()
         else:
             self.space = spaces.Tuple((control_space, spaces.Discrete(2)))
+        #: ``decoded[a] == decode(a)`` for every flat Discrete action ``a``.
+        self.decoded: tuple[tuple[Any, bool], ...] = self._decode_all()
 
     def decode(self, action: Any) -> tuple[Any, bool]:
         """``(control, measure)`` for an encoded action; raises on an invalid one."""
@@ -163,6 +172,8 @@ class MacroActionCodec(_Codec):
             self.space = self._box_with_extra_dim()
         else:
             self.space = spaces.Tuple((control_space, spaces.Discrete(self.max_repeat, start=1)))
+        #: ``decoded[a] == decode(a)`` for every flat Discrete action ``a``.
+        self.decoded: tuple[tuple[Any, int], ...] = self._decode_all()
 
     def decode(self, action: Any) -> tuple[Any, int]:
         """``(control, k)`` for an encoded action; raises on an invalid one."""

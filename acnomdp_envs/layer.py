@@ -28,7 +28,7 @@ from gymnasium import spaces
 from acnomdp_envs.accounting import RewardAccountant
 from acnomdp_envs.actions import MacroActionCodec, MeasureActionCodec
 from acnomdp_envs.config import ACNOMDPConfig, Interface
-from acnomdp_envs.info import BASE_INFO, REPEAT, STEP_REWARDS, reset_info
+from acnomdp_envs.info import BASE_INFO, REPEAT, STEP_REWARDS, decision_info, reset_info
 from acnomdp_envs.observations import ObservationFormatter
 from acnomdp_envs.rules.measurement import MEASUREMENT_RULES
 from acnomdp_envs.seeding import STICKY_BLOCK
@@ -67,6 +67,33 @@ class AgentLayer:
         (4.5, (0.5, 4.0), True)
     """
 
+    __slots__ = (
+        "accountant",
+        "choice",
+        "codec",
+        "config",
+        "control",
+        "done",
+        "extrinsic",
+        "formatter",
+        "intrinsic",
+        "k",
+        "last_base_info",
+        "macro",
+        "measure",
+        "needs_reset",
+        "paid",
+        "previous_control",
+        "rng",
+        "rule",
+        "step_rewards",
+        "steps_since",
+        "sticky_draws",
+        "sticky_next",
+        "sticky_rng",
+        "taken",
+    )
+
     def __init__(
         self,
         config: ACNOMDPConfig,
@@ -99,6 +126,9 @@ class AgentLayer:
         self.sticky_next = 0
         self.previous_control: Any = NO_CONTROL
         self.control: Any = None
+        #: The open decision's measure bit (measure interface) or repeat count ``k``
+        #: (macro), as the codec decoded it: what the measurement rule reads.
+        self.choice: Any = 1
         self.measure = True  # the open decision's measure bit (measure interface)
         self.k = 1  # the open decision's repeat count (macro interface)
         self.taken = 0  # env steps the open decision has taken
@@ -139,15 +169,20 @@ class AgentLayer:
     # --------------------------------------------------------------- decision
     def decide(self, action: Any) -> Any:
         """Open a decision: decode and validate ``action``; return the base control."""
-        control, choice = self.codec.decode(action)
-        if self.macro:
-            self.k = int(choice)
+        decoded = self.codec.decoded
+        if type(action) is int and 0 <= action < len(decoded):
+            control, choice = decoded[action]  # a flat Discrete action: looked up
         else:
-            self.measure = bool(choice)
+            control, choice = self.codec.decode(action)
+        if self.macro:
+            self.k = self.choice = int(choice)
+        else:
+            self.measure = self.choice = bool(choice)
         self.control = control
         self.taken = 0
-        self.step_rewards = []
-        self.paid = self.intrinsic = self.extrinsic = 0.0
+        if self.macro:  # a macro decision sums its steps' payments
+            self.step_rewards = []
+            self.paid = self.intrinsic = self.extrinsic = 0.0
         return control
 
     def sticky_control(self, control: Any, p: float) -> Any:
@@ -166,11 +201,6 @@ class AgentLayer:
             return previous
         self.previous_control = control
         return control
-
-    @property
-    def choice(self) -> int:
-        """The open decision's measure bit (measure) or repeat count ``k`` (macro)."""
-        return self.k if self.macro else int(self.measure)
 
     @property
     def open_unmeasured(self) -> bool:
@@ -225,7 +255,15 @@ class AgentLayer:
             out = self.formatter.stale(self.steps_since)
         if self.macro:
             accountant.end_decision(self.taken)
-        info = accountant.step_info(measured, self.intrinsic, self.extrinsic, self.taken)
+        info = decision_info(
+            measured,
+            self.intrinsic,
+            self.extrinsic,
+            self.taken,
+            accountant.measurements,
+            accountant.decisions,
+            accountant.env_steps,
+        )
         if measured:
             info[BASE_INFO] = base_info
         if self.macro:

@@ -79,11 +79,11 @@ class ObservationFormatter:
     or returned before.
 
     Example:
-        >>> fmt = ObservationFormatter(spaces.Box(-1.0, 1.0, (2,)), "last", True, "array")
-        >>> fmt.reset(np.random.default_rng(0))
-        >>> fmt.fresh(np.array([0.5, -0.5], np.float32))
+        >>> formatter = ObservationFormatter(spaces.Box(-1.0, 1.0, (2,)), "last", True, "array")
+        >>> formatter.reset(np.random.default_rng(0))
+        >>> formatter.fresh(np.array([0.5, -0.5], np.float32))
         array([ 0.5, -0.5,  1. ], dtype=float32)
-        >>> fmt.stale(steps_since_measurement=1)
+        >>> formatter.stale(steps_since_measurement=1)
         array([ 0.5, -0.5,  0. ], dtype=float32)
     """
 

@@ -7,10 +7,10 @@ same functions, without either side importing the other.
 
 Example:
     >>> from acnomdp_envs import RewardAccountant
-    >>> acc = RewardAccountant(1.0, "bonus", "withhold")
-    >>> _ = acc.pay(1.0, measured=True, done=True)
-    >>> acc.truncated = True
-    >>> is_success("survive_time_limit", acc.snapshot())
+    >>> accountant = RewardAccountant(1.0, "bonus", "withhold")
+    >>> _ = accountant.pay(1.0, measured=True, done=True)
+    >>> accountant.truncated = True
+    >>> is_success("survive_time_limit", accountant.snapshot())
     True
 """
 

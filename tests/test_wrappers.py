@@ -182,12 +182,25 @@ def test_invalid_action_names_the_action_and_the_space(interface: str, action: A
         env.step(action)
 
 
-def test_numpy_integer_actions_are_accepted() -> None:
-    """Agents that emit numpy integers (most of them) need no cast."""
-    env = gym.make("ACNOMDP-CartPole-v0")
-    env.reset(seed=0)
-    for a in (np.int64(3), np.int32(1), np.array(2)):
-        env.step(a)
+@pytest.mark.parametrize("interface", ["measure", "macro"])
+def test_numpy_integer_actions_decode_as_the_same_python_int(interface: str) -> None:
+    """Agents that emit numpy integers (most of them) need no cast: each decodes exactly
+    as the Python int, step for step (observation, reward, flags, info, truth)."""
+    ints = gym.make("ACNOMDP-CartPole-v0", interface=interface)
+    numpys = gym.make("ACNOMDP-CartPole-v0", interface=interface)
+    decisions = 0
+    for seed, a in enumerate((3, 1, 2, 0, 5 if interface == "macro" else 3)):
+        ints.reset(seed=seed)
+        numpys.reset(seed=seed)
+        for numpy_action in (np.int64(a), np.int32(a), np.array(a), np.uint8(a)):
+            expected, got = ints.step(a), numpys.step(numpy_action)
+            decisions += 1
+            assert np.array_equal(got[0], expected[0]) and got[1:4] == expected[1:4]
+            assert got[4] == expected[4]
+            if expected[2] or expected[3]:
+                break
+        assert numpys.get_wrapper_attr("ground_truth") == ints.get_wrapper_attr("ground_truth")
+    assert decisions >= 15
 
 
 def test_tuple_encoding_on_both_interfaces() -> None:

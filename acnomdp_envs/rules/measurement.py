@@ -82,7 +82,7 @@ class MeasureKthOrLast(MeasurementRule):
         return done or taken + 1 >= choice
 
     def measures_batch(self, choice: IntArray, taken: int, done: BoolArray) -> BoolArray:
-        result: BoolArray = done | (choice == taken + 1)
+        result: BoolArray = done | (choice <= taken + 1)
         return result
 
     def ends_decision(self, choice: int, taken: int, done: bool) -> bool:

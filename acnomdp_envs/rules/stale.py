@@ -227,16 +227,17 @@ class NoisyFill(StaleFill):
             )
         super().__init__(space, noise_std, num_envs)
         self.box = space
-        shape = tuple(space.shape)
-        std = self.noise_std
         # A batch draws each row's noise in blocks: the same stream a single env draws
         # one observation at a time.
         self._pool = StreamPool(
-            lambda rng, b: rng.normal(0.0, std, (b, *shape)),
-            block=min(64, 2**16 // max(1, math.prod(shape))),
+            self._noise_block, block=min(64, 2**16 // max(1, math.prod(space.shape)))
         )
         if self.batched:
             self._pool.reset(self.rngs)
+
+    def _noise_block(self, rng: np.random.Generator, b: int) -> npt.NDArray[np.float64]:
+        """``b`` consecutive noise draws of one row: what ``b`` single fills draw."""
+        return rng.normal(0.0, self.noise_std, (b, *self.box.shape))
 
     def set_rng(self, row: int, rng: np.random.Generator) -> None:
         super().set_rng(row, rng)

@@ -6,7 +6,7 @@ handful of numpy operations: the batched form of the payment rule
 equal to the core :class:`~acnomdp_envs.accounting.RewardAccountant` on random
 sequences (Hypothesis).
 
-The env-side ground truth is *not* a second implementation: the accountant keeps only
+The env-side ground truth is *not* a choice implementation: the accountant keeps only
 a compact per-step log (measured bits and true rewards, by reference, one row per vector
 step) and :meth:`BatchAccountant.snapshot` replays a sub-env's episode through the core
 ``RewardAccountant``. Rows no live episode needs are dropped as episodes end, so memory
@@ -48,15 +48,15 @@ class BatchAccountant:
     finished episode ended. ``pay`` keeps a reference to ``r``: pass an array you own.
 
     Example:
-        >>> acc = BatchAccountant(2, cost=1.1, cost_model="bonus", reward_mode="defer")
-        >>> r = np.array([1.0, 1.0])
-        >>> paid, intrinsic, extrinsic = acc.pay(r, np.array([False, True]), np.zeros(2, bool))
+        >>> accountant = BatchAccountant(2, cost=1.1, cost_model="bonus", reward_mode="defer")
+        >>> r, ongoing = np.array([1.0, 1.0]), np.zeros(2, bool)
+        >>> paid, intrinsic, extrinsic = accountant.pay(r, np.array([False, True]), ongoing)
         >>> paid.tolist()
         [1.1, 1.0]
-        >>> paid, *_ = acc.pay(r.copy(), np.array([True, True]), np.zeros(2, bool))
+        >>> paid, *_ = accountant.pay(r.copy(), np.array([True, True]), np.zeros(2, bool))
         >>> paid.tolist()  # sub-env 0 is paid the reward it deferred
         [2.0, 1.0]
-        >>> acc.snapshot(0).costed_return, acc.snapshot(0).measurements
+        >>> accountant.snapshot(0).costed_return, accountant.snapshot(0).measurements
         (3.1, 1)
     """
 
@@ -238,19 +238,19 @@ class BatchAccountant:
         Replays the logged steps through the core :class:`RewardAccountant`, so the
         truth follows the core's payment table by construction.
         """
-        acc = RewardAccountant(self.cost, self.cost_model, self.reward_mode, self.one_step)
+        accountant = RewardAccountant(self.cost, self.cost_model, self.reward_mode, self.one_step)
         measured, rewards, controls = self._episode_log(i)
         ended = bool(self.terminated[i] or self.truncated[i])
         last = len(rewards) - 1
         steps = zip(measured, rewards, controls or [None] * len(rewards), strict=True)
         for t, (m, r, c) in enumerate(steps):
-            acc.pay(r, m, ended and t == last, c)
+            accountant.pay(r, m, ended and t == last, c)
         if not self.one_step:
             start = int(self._start[i])
             for row, taken in zip(self._decision_row, self._decision_taken, strict=True):
                 if row > start and taken[i] > 0:  # decisions that ended in this episode
-                    acc.end_decision(int(taken[i]))
-        acc.terminated = bool(self.terminated[i])
-        acc.truncated = bool(self.truncated[i])
-        acc.sticky_repeats = int(self.sticky_repeats[i])
-        return acc.snapshot()
+                    accountant.end_decision(int(taken[i]))
+        accountant.terminated = bool(self.terminated[i])
+        accountant.truncated = bool(self.truncated[i])
+        accountant.sticky_repeats = int(self.sticky_repeats[i])
+        return accountant.snapshot()

@@ -72,11 +72,11 @@ class _BatchCodec:
     def _tuple_parts(self, actions: Any) -> tuple[Any, npt.NDArray[Any]]:
         if not isinstance(actions, (tuple, list)) or len(actions) != 2:
             raise self.invalid(actions)
-        control, second = np.asarray(actions[0]), np.asarray(actions[1])
+        control, choice = np.asarray(actions[0]), np.asarray(actions[1])
         assert isinstance(self.space, spaces.Tuple)
-        if not self.space[0].contains(control) or not self.space[1].contains(second):
+        if not self.space[0].contains(control) or not self.space[1].contains(choice):
             raise self.invalid(actions)
-        return control, second
+        return control, choice
 
 
 class BatchMeasureCodec(_BatchCodec):
@@ -113,8 +113,8 @@ class BatchMeasureCodec(_BatchCodec):
             arr = self._box_rows(actions)
             control = arr[:, :-1].astype(self.core.control_space.dtype)
             return control, arr[:, -1].astype(np.float64) > 0.5
-        control, second = self._tuple_parts(actions)
-        return control, second.astype(np.bool_)
+        control, choice = self._tuple_parts(actions)
+        return control, choice.astype(np.bool_)
 
 
 class BatchMacroCodec(_BatchCodec):
@@ -145,5 +145,5 @@ class BatchMacroCodec(_BatchCodec):
             x = arr[:, -1].astype(np.float64)
             k = np.minimum(self.max_repeat, 1 + np.floor(x * self.max_repeat)).astype(np.int64)
             return control, k
-        control, second = self._tuple_parts(actions)
-        return control, second.astype(np.int64)
+        control, choice = self._tuple_parts(actions)
+        return control, choice.astype(np.int64)

@@ -45,12 +45,12 @@ class BatchObservationFormatter:
 
     Example:
         >>> box = spaces.Box(-1.0, 1.0, (2,))
-        >>> fmt = BatchObservationFormatter(box, "last", True, "array", 0.1, 2)
-        >>> fmt.write(np.array([[0.5, -0.5], [0.25, 0.25]], np.float32), np.ones(2, bool))
-        >>> fmt.build(np.array([True, True])).tolist()
+        >>> formatter = BatchObservationFormatter(box, "last", True, "array", 0.1, 2)
+        >>> formatter.write(np.array([[0.5, -0.5], [0.25, 0.25]], np.float32), np.ones(2, bool))
+        >>> formatter.build(np.array([True, True])).tolist()
         [[0.5, -0.5, 1.0], [0.25, 0.25, 1.0]]
-        >>> fmt.write(np.zeros((2, 2), np.float32), np.array([False, True]))
-        >>> fmt.build(np.array([False, True])).tolist()  # row 0 is stale: last + flag 0
+        >>> formatter.write(np.zeros((2, 2), np.float32), np.array([False, True]))
+        >>> formatter.build(np.array([False, True])).tolist()  # row 0 is stale: last + flag 0
         [[0.5, -0.5, 0.0], [0.0, 0.0, 1.0]]
     """
 

@@ -216,18 +216,18 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             )
         obs, base_info = self.env.reset(seed=seed, options=options)  # type: ignore[arg-type]
         n = self.num_envs
-        fmt = self._formatter
+        formatter = self._formatter
         for i, s in enumerate(sub_env_seeds(seed, n)):
             if s is not None:
                 self._rngs[i] = fill_rng(s)
-                fmt.set_rng(i, self._rngs[i])
+                formatter.set_rng(i, self._rngs[i])
                 if self._sticky:
                     self._sticky_pool.replace(i, sticky_rng(s))
         self._has_prev = np.zeros(n, np.bool_)
-        fmt.start_episodes(np.ones(n, np.bool_))
+        formatter.start_episodes(np.ones(n, np.bool_))
         self._accountant.reset()
         everything = np.ones(n, np.bool_)
-        fmt.write(np.asarray(obs), everything)
+        formatter.write(np.asarray(obs), everything)
         self._prev_done = np.zeros(n, np.bool_)
         self._any_reset = False
         self._since = np.zeros(n, np.int64)
@@ -247,7 +247,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             BASE_INFO: visible_rows(base_info, everything),
             MASK[BASE_INFO]: self._all,
         }
-        return fmt.build(everything, self._since), info
+        return formatter.build(everything, self._since), info
 
     # ------------------------------------------------------------------- step
     def _sticky_controls(self, control: npt.NDArray[Any], rows: BoolArray) -> npt.NDArray[Any]:
@@ -290,7 +290,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             resets = self._prev_done
             measured = measured | resets
         env = self.env
-        fmt = self._formatter
+        formatter = self._formatter
         if self._sticky:
             if any_reset:
                 self._has_prev &= ~resets  # a new episode: no control applied yet
@@ -299,41 +299,41 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             control = np.array(control)
         if self._pausable:
             rew, terminated, truncated, base_info = env.step_active(control, None)  # type: ignore[attr-defined]
-            env.observe(measured, fmt.last)  # type: ignore[attr-defined]
+            env.observe(measured, formatter.last)  # type: ignore[attr-defined]
         else:
             obs, rew, terminated, truncated, base_info = env.step(control)
-            fmt.write(np.asarray(obs), measured)
+            formatter.write(np.asarray(obs), measured)
         r = np.asarray(rew).astype(np.float64)
-        acc = self._accountant
+        accountant = self._accountant
         if any_reset:
             # The reset rows' counts start at -1: this (reset) step brings them to 0.
-            acc.start_episodes(resets, before_reset_step=True)
+            accountant.start_episodes(resets, before_reset_step=True)
         if self._limit:
-            hit = acc.env_steps >= self._limit_last  # this step is the limit's last
+            hit = accountant.env_steps >= self._limit_last  # this step is the limit's last
             if hit.tobytes() != self._no_rows:
                 truncated = truncated | hit
                 env.end_episodes(hit)  # type: ignore[attr-defined]
         done = terminated | truncated
-        paid, intrinsic, extrinsic = acc.pay(r, measured, done, control)
+        paid, intrinsic, extrinsic = accountant.pay(r, measured, done, control)
         if any_reset:
             # A NEXT_STEP reset pays nothing: its reward is 0 and nothing is deferred past
             # an episode's end, so only a measured step's intrinsic reward needs undoing.
             if self._measuring_pays:
                 paid[resets] = 0.0
                 intrinsic[resets] = 0.0
-            fmt.start_episodes(resets)
+            formatter.start_episodes(resets)
             stepped = ~resets
             env_steps = stepped.astype(np.int64)
             stepped_2, stepped_3 = stepped.copy(), stepped.copy()
         else:
             stepped = stepped_2 = stepped_3 = self._all
             env_steps = self._ones
-        acc.terminated = terminated.copy()  # acc.set_flags, inlined
-        acc.truncated = truncated.copy()
+        accountant.terminated = terminated.copy()  # accountant.set_flags, inlined
+        accountant.truncated = truncated.copy()
         self._prev_done = done
         self._any_reset = done.tobytes() != self._no_rows
         since = None
-        if fmt.dict_mode:
+        if formatter.dict_mode:
             since = self._since = np.where(measured, 0, self._since + 1)
         self.last_base_info = base_info
         all_rows = self._all
@@ -346,11 +346,11 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             MASK[REWARD_EXTRINSIC]: stepped_2,
             ENV_STEPS: env_steps,
             MASK[ENV_STEPS]: stepped_3,
-            EPISODE_MEASUREMENTS: acc.measurements.copy(),
+            EPISODE_MEASUREMENTS: accountant.measurements.copy(),
             MASK[EPISODE_MEASUREMENTS]: all_rows,
-            EPISODE_DECISIONS: acc.env_steps.copy(),
+            EPISODE_DECISIONS: accountant.env_steps.copy(),
             MASK[EPISODE_DECISIONS]: all_rows,
-            EPISODE_ENV_STEPS: acc.env_steps.copy(),
+            EPISODE_ENV_STEPS: accountant.env_steps.copy(),
             MASK[EPISODE_ENV_STEPS]: all_rows,
         }
         if measured.tobytes() != self._no_rows:  # as SyncVectorEnv: a key no row has is absent
@@ -360,21 +360,21 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             _drop(info, PAID_KEYS)
         if self._cache_frames:
             self._cache(measured)
-        return fmt.build(measured, since), paid, terminated, truncated, info
+        return formatter.build(measured, since), paid, terminated, truncated, info
 
     def _step_macro(
         self, actions: Any
     ) -> tuple[Any, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         control, k = self._codec.decode(actions)
         env: Any = self.env
-        acc = self._accountant
-        fmt = self._formatter
+        accountant = self._accountant
+        formatter = self._formatter
         n = self.num_envs
         no_rows = self._no_rows
         any_reset = self._any_reset
         resets = self._prev_done
         if any_reset:
-            acc.start_episodes(resets)  # the reset rows take no env step this decision
+            accountant.start_episodes(resets)  # the reset rows take no env step this decision
             running = ~resets
             self._has_prev &= running
         else:
@@ -404,20 +404,20 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             )
             r = np.asarray(rew).astype(np.float64)
             if limit:
-                hit = active & (acc.env_steps >= self._limit_last)
+                hit = active & (accountant.env_steps >= self._limit_last)
                 if hit.tobytes() != no_rows:
                     truncated = truncated | hit
                     env.end_episodes(hit)
             done = (terminated | truncated) & active
             measured = active & self._rule.measures_batch(k, j, done)
-            paid, intrinsic, extrinsic = acc.pay(r, measured, done, applied, active)
+            paid, intrinsic, extrinsic = accountant.pay(r, measured, done, applied, active)
             step_rewards[:, j] = paid
             total += paid
             intrinsic_sum += intrinsic
             extrinsic_sum += extrinsic
             taken += active
             seen = measured | resets if first_with_resets else measured
-            env.observe(seen, fmt.last)
+            env.observe(seen, formatter.last)
             if step_info:
                 base_info = merge_rows(base_info, step_info, seen)
             terminated_out |= terminated & active
@@ -426,12 +426,12 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             running = running & ~done & (k > j)
             if running.tobytes() == no_rows:
                 break
-        acc.end_decisions(taken, deciding)
+        accountant.end_decisions(taken, deciding)
         done_out = terminated_out | truncated_out
         any_done = done_out.tobytes() != no_rows
-        acc.set_flags(terminated_out, truncated_out)
+        accountant.set_flags(terminated_out, truncated_out)
         if any_reset:
-            fmt.start_episodes(resets)
+            formatter.start_episodes(resets)
             k = np.where(resets, 0, k)
         self._prev_done = done_out
         self._any_reset = any_done
@@ -447,11 +447,11 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             MASK[REWARD_EXTRINSIC]: shown,
             ENV_STEPS: taken,
             MASK[ENV_STEPS]: shown,
-            EPISODE_MEASUREMENTS: acc.measurements.copy(),
+            EPISODE_MEASUREMENTS: accountant.measurements.copy(),
             MASK[EPISODE_MEASUREMENTS]: self._all,
-            EPISODE_DECISIONS: acc.decisions.copy(),
+            EPISODE_DECISIONS: accountant.decisions.copy(),
             MASK[EPISODE_DECISIONS]: self._all,
-            EPISODE_ENV_STEPS: acc.env_steps.copy(),
+            EPISODE_ENV_STEPS: accountant.env_steps.copy(),
             MASK[EPISODE_ENV_STEPS]: self._all,
             STEP_REWARDS: step_rewards,
             MASK[STEP_REWARDS]: shown,
@@ -464,7 +464,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             _drop(info, (*PAID_KEYS, *MACRO_KEYS))
         if self._cache_frames:
             self._cache(everything)
-        return fmt.build(everything, None), total, terminated_out, truncated_out, info
+        return formatter.build(everything, None), total, terminated_out, truncated_out, info
 
     # ----------------------------------------------------------------- render
     def _cache(self, rows: BoolArray) -> None:

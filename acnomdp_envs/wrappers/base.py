@@ -74,16 +74,8 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         )
         #: Set by the registry's entry point: ``spec`` is then the registered one.
         self._registered_spec = False
-
-    def _base_step(self, control: Any, observed: bool) -> tuple[Any, Any, Any, Any, Any]:
-        """One env step of the base env (blind if its state will not be observed), with
-        the wrapper's own time limit (in env steps) applied."""
-        step = self._env_step if observed else self._blind_step
-        obs, reward, terminated, truncated, base_info = step(control)
-        limit = self.config.time_limit
-        if limit and self._accountant.env_steps + 1 >= limit:
-            truncated = True
-        return obs, reward, terminated, truncated, base_info
+        self._time_limit = self.config.time_limit or 0  # in env steps; 0: none of its own
+        self._sticky_p = self.config.sticky_actions
 
     # ---------------------------------------------------------------- spec
     @property

@@ -44,19 +44,22 @@ class MacroWrapper(ACNOMDPWrapper):
         control = layer.decide(action)
         if layer.needs_reset:
             raise reset_needed()
-        sticky = self.config.sticky_actions
         applied = control
         closes = False
         while not closes:
-            if sticky:  # every env step of a macro step draws
-                applied = layer.sticky_control(control, sticky)
+            if self._sticky_p:  # every env step of a macro step draws
+                applied = layer.sticky_control(control, self._sticky_p)
             # Steps 1..k-1 are never observed: skip their screen where the base allows it.
             observed = layer.taken + 1 == layer.k
-            obs, reward, terminated, truncated, base_info = self._base_step(applied, observed)
+            base_step = self._env_step if observed else self._blind_step
+            obs, reward, terminated, truncated, base_info = base_step(applied)
+            if self._time_limit and self._accountant.env_steps + 1 >= self._time_limit:
+                truncated = True  # the wrapper's own time limit, in env steps
             if (terminated or truncated) and not observed and self._observe_now is not None:
                 obs = self._observe_now()  # the episode ended early: its end is measured
             closes = layer.pay(float(reward), bool(terminated), bool(truncated), applied)
         layer.last_base_info = base_info
         out, paid, info = layer.close(obs, base_info)
-        self._on_measured()
+        if self._cache_frames:
+            self._on_measured()
         return out, paid, bool(terminated), bool(truncated), info

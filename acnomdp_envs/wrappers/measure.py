@@ -46,13 +46,17 @@ class MeasureWrapper(ACNOMDPWrapper):
         control = layer.decide(action)
         if layer.needs_reset:
             raise reset_needed()
-        if self.config.sticky_actions:
-            control = layer.sticky_control(control, self.config.sticky_actions)
+        if self._sticky_p:
+            control = layer.sticky_control(control, self._sticky_p)
         measured = layer.measure
-        obs, reward, terminated, truncated, base_info = self._base_step(control, measured)
-        layer.pay(float(reward), bool(terminated), bool(truncated), control)
+        base_step = self._env_step if measured else self._blind_step
+        obs, reward, terminated, truncated, base_info = base_step(control)
+        terminated, truncated = bool(terminated), bool(truncated)
+        if self._time_limit and self._accountant.env_steps + 1 >= self._time_limit:
+            truncated = True  # the wrapper's own time limit, in env steps
+        layer.pay(float(reward), terminated, truncated, control)
         layer.last_base_info = base_info
         out, paid, info = layer.close(obs, base_info)
-        if measured:
+        if measured and self._cache_frames:
             self._on_measured()
-        return out, paid, bool(terminated), bool(truncated), info
+        return out, paid, terminated, truncated, info

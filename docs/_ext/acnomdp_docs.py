@@ -535,6 +535,47 @@ class TimelineDirective(Directive):
         return [figure]
 
 
+def rules_rst(which: str) -> str:
+    """The RST of a rules table, built from the registries (:mod:`acnomdp_envs.rules`).
+
+    ``"payment"``: the payment table and one line per cost model and reward mode;
+    ``"stale"``: one line per stale fill. A rule added to a registry appears here.
+    """
+    from acnomdp_envs import rules
+
+    if which == "payment":
+        lines = [".. list-table::", "   :header-rows: 1", ""]
+        for row in [("one env step", "``bonus``", "``penalty``"), *rules.payment_table()]:
+            lines.append(f"   * - {row[0]}")
+            lines.extend(f"     - {cell}" for cell in row[1:])
+        lines.append("")
+        for model in rules.COST_MODELS.values():
+            lines.append(f"* ``cost_model={model.name!r}``: {model.summary}")
+        for mode in rules.REWARD_MODES.values():
+            lines.append(f"* ``reward_mode={mode.name!r}``: {mode.summary}")
+        return "\n".join(lines) + "\n"
+    if which == "stale":
+        return "".join(
+            f"* ``stale={fill.name!r}``: {fill.summary}\n" for fill in rules.STALE_FILLS.values()
+        )
+    raise ValueError(f"acnomdp-rules takes 'payment' or 'stale'; got {which!r}")
+
+
+class RulesDirective(Directive):
+    """``{acnomdp-rules} payment`` / ``stale``: a table of the registered rules."""
+
+    required_arguments = 1
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        from docutils.statemachine import StringList
+
+        container = nodes.container(classes=["acnomdp-rules"])
+        text = rules_rst(self.arguments[0])
+        self.state.nested_parse(StringList(text.splitlines()), self.content_offset, container)
+        return [container]
+
+
 # --- the leaderboard's static page -----------------------------------------------------
 
 
@@ -556,6 +597,7 @@ def _build_leaderboard_site(app: Sphinx, exception: Exception | None) -> None:
 
 def setup(app: Sphinx) -> dict[str, Any]:
     app.add_directive("acnomdp-timeline", TimelineDirective)
+    app.add_directive("acnomdp-rules", RulesDirective)
     app.connect("env-get-outdated", _register_generated)
     app.connect("build-finished", _build_leaderboard_site)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
