@@ -117,6 +117,8 @@ class EntrySummary:
     run: str = "0"
     normalized: Interval | None = None
     improvement: Interval | None = None
+    #: The evaluation season: the fingerprint of the seed key (``None``: public seeds).
+    season: str | None = None
 
 
 @dataclass
@@ -154,9 +156,15 @@ def method_summaries(
 ) -> list[MethodSummary]:
     """The complete entries grouped by method (and label), best costed IQM first."""
     groups: dict[tuple[str, str], list[EntrySummary]] = {}
-    for s in summaries:
-        if s.complete and len(s.costed):
-            groups.setdefault((s.method or s.entry, s.label), []).append(s)
+    ranked = [s for s in summaries if s.complete and len(s.costed)]
+    # Runs of a method are strata-matched by episode, so they must share a season (the
+    # same episodes): a track holding several seasons gets one row per method and season.
+    several = len({s.season for s in ranked}) > 1
+    for s in ranked:
+        label = s.label
+        if several:
+            label = "; ".join(x for x in (label, f"season {s.season or 'public seeds'}") if x)
+        groups.setdefault((s.method or s.entry, label), []).append(s)
     methods = []
     for (method, label), runs in groups.items():
         runs.sort(key=lambda r: r.run)
@@ -243,6 +251,7 @@ def summarise(result: ResultFile, track: Track, reps: int = 20_000) -> EntrySumm
         method=result.header["method"],
         run=result.header["run"],
         normalized=_normalized(track, stats["costed_return"]["mean"]) if stats else None,
+        season=result.header.get("key_fingerprint"),
     )
 
 
@@ -322,6 +331,28 @@ def regret_text(track: Track, interface: str, mean: float) -> str:
 def normalized_text(interval: Interval | None) -> str:
     """A normalized score with its interval, or why there is none."""
     return str(interval) if interval is not None else "n/a"
+
+
+def season_text(summaries: list[EntrySummary]) -> str:
+    """Which evaluation season(s) a track's ranked entries come from, and what that means.
+
+    Example:
+        >>> season_text([])
+        'No ranked entries.'
+    """
+    seasons = sorted({s.season or "public seeds" for s in summaries if s.complete})
+    if not seasons:
+        return "No ranked entries."
+    if len(seasons) == 1:
+        return (
+            f"Season: seed key {seasons[0]}; every entry played the same episodes, and the "
+            "comparisons (P(better), the methods' intervals) pool episodes, unpaired."
+        )
+    return (
+        f"Entries from {len(seasons)} seasons ({', '.join(seasons)}): entries of different "
+        "seasons played different episodes, so they are compared unpaired (P(better) pools "
+        "episodes) and each method gets one row per season."
+    )
 
 
 def _md_long(value: Any) -> str:
@@ -410,7 +441,8 @@ def markdown_table(track: Track, summaries: list[EntrySummary]) -> str:
     if not ranked:
         lines.append("No complete entries on this track yet.")
     else:
-        lines += [references_text(track), "", *methods_table(track, summaries), ""]
+        lines += [references_text(track), "", season_text(summaries), ""]
+        lines += [*methods_table(track, summaries), ""]
         lines += [
             "Runs (one row per result file):",
             "",
@@ -633,6 +665,7 @@ def _html_track(
         body.append("<p><em>No complete entries on this track yet.</em></p>")
     else:
         body.append(f"<p>{references_text(track, lambda v: esc(str(v)))}</p>")
+        body.append(f"<p>{esc(season_text(summaries))}</p>")
         body.append(f'<p>{esc(METHODS_CAPTION)}</p><div class="wide">')
         body.append(_html_methods(track, summaries, methods) + "</div>")
         body.append('<p>Runs (one row per result file):</p><div class="wide">')
