@@ -11,6 +11,7 @@ job with :class:`EnvError` and the episode is replayed by the next run.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -251,12 +252,20 @@ def _env_error(env: gym.Env[Any, Any], call: str, error: Exception) -> EnvError:
 
 
 class Pacer:
-    """Answers every decision a whole number of quanta after the agent's reply, so that
-    response latency tells the agent nothing about the hidden state (a LunarLander leg
-    on the ground makes the Box2D step 2x slower: 120 vs 55 us median here).
+    """Answers every decision a whole number of quanta after the agent's reply was read,
+    so that response latency tells a never-measuring agent nothing about the hidden
+    state (a LunarLander leg on the ground makes the Box2D step 2x slower: 120 vs 55 us
+    median here).
 
-    A step that takes longer than ``quantum_s`` is answered at the next multiple of it:
-    only such a step (on a loaded machine, mostly scheduling noise) can be timed.
+    The deadline counts from the moment the reply was read (before it is decoded and
+    checked), and the next message is encoded before the wait, so only its send is
+    left after the deadline. The wait sleeps until ``spin_s`` before the deadline and
+    busy-waits the rest: a sleep's wake-up is late by a varying amount (tens of us on a
+    loaded machine, and more after a longer sleep's deeper idle), which by itself leaked
+    a few us. A step that takes longer than the quantum, or a wake-up that comes later
+    than ``spin_s`` after the deadline was set, is answered at the next multiple: on
+    this machine only a preemption by another process (whole 4 ms scheduler ticks) does
+    that, whatever the hidden state.
 
     Example:
         >>> pacer = Pacer(quantum_s=0.001)
@@ -265,19 +274,40 @@ class Pacer:
         True
     """
 
-    def __init__(self, quantum_s: float = 250e-6) -> None:
+    def __init__(self, quantum_s: float = 1e-3, spin_s: float = 250e-6) -> None:
         self.quantum_s = quantum_s
+        self.spin_s = min(spin_s, quantum_s)
 
     def wait(self, since: float) -> None:
-        """Return at the first multiple of ``quantum_s`` after ``since`` (when the
-        agent's reply was read) that has not passed yet."""
-        elapsed = time.perf_counter() - since
-        left = self.quantum_s * (1 + elapsed // self.quantum_s) - elapsed
-        time.sleep(left)
+        """Return at the first multiple of ``quantum_s`` after ``since`` that has not
+        passed yet (with ``spin_s`` to spare when the wait starts)."""
+        quantum, clock = self.quantum_s, time.perf_counter
+        now = clock()
+        deadline = since + quantum * (1 + (now - since) // quantum)
+        if deadline - now < self.spin_s / 4:  # too close to hit precisely
+            deadline += quantum
+        nap = deadline - self.spin_s - now
+        if nap > 0:
+            time.sleep(nap)
+            late = clock() - deadline
+            if late > 0:  # woken after the deadline: the next one
+                deadline += quantum * (1 + late // quantum)
+        while clock() < deadline:
+            pass
 
 
-#: The pacing grid of official runs (``None`` turns pacing off, for measurements).
+#: The pacing quantum of official runs by env id (``None`` turns pacing off, for
+#: measurements): above the step's p99.9 on the development machine, scheduler ticks
+#: left out (see README, "Nothing to time").
 PACING_GRID_S: float | None = 1e-3
+PACING_QUANTUM_S: dict[str, float] = {"ACNOMDP-Pong-v0": 3e-3}
+
+
+def pacer_for(track: Track) -> Pacer | None:
+    """The pacer a sandboxed run of ``track`` uses (``None`` with pacing off)."""
+    if PACING_GRID_S is None:
+        return None
+    return Pacer(PACING_QUANTUM_S.get(track.env_id, PACING_GRID_S))
 
 
 def play_episode(
@@ -304,17 +334,16 @@ def play_episode(
         raise _env_error(env, "env.reset", e) from e
     action = agent.start(seeds[1], obs)
     while True:
-        replied = time.perf_counter()
+        replied = agent.replied_at
         try:
             obs, reward, terminated, truncated, info = env.step(action)
         except Exception as e:  # the action was checked against the space: the env's failure
             raise _env_error(env, "env.step", e) from e
-        if pacer is not None:
-            pacer.wait(replied)
+        wait = None if pacer is None else functools.partial(pacer.wait, replied)
         if terminated or truncated:
-            agent.end(float(reward), bool(terminated), bool(truncated), info)
+            agent.end(float(reward), bool(terminated), bool(truncated), info, wait)
             break
-        action = agent.step(float(reward), bool(terminated), bool(truncated), info, obs)
+        action = agent.step(float(reward), bool(terminated), bool(truncated), info, obs, wait)
         if time.perf_counter() - start > episode_timeout_s:
             agent.kill()
             raise AgentFailure(f"episode exceeded its time limit of {episode_timeout_s:g}s")
@@ -622,7 +651,7 @@ def _run(
             "agent_kwargs": job.agent_kwargs,
             "agent_sha256": agent_sha256(factory.locations),
         }
-        pacer = Pacer(PACING_GRID_S) if job.sandbox and PACING_GRID_S else None
+        pacer = pacer_for(track) if job.sandbox else None
         with ResultWriter(path, header, lock) as writer:
             report = JobReport(writer.path, already_complete=writer.complete)
             _settle_interrupted(writer, job, seeds)

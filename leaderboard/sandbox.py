@@ -47,7 +47,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -775,6 +775,9 @@ class AgentProcess:
         self.startup_timeout_s = startup_timeout_s
         self.action_space: spaces.Space[Any] | None = None
         self._max_bytes, self._max_depth = 4096, 4
+        #: ``time.perf_counter()`` when the agent's last reply was read (before it is
+        #: decoded and checked): where the harness's pacing of a decision starts.
+        self.replied_at = 0.0
         self._slot: UidSlot | None = None
         self.cgroup: Cgroup | None = None
         ours, theirs = socket.socketpair()
@@ -850,10 +853,20 @@ class AgentProcess:
         said = self._log.last_line()
         return AgentFailure(clean_reason(f"{why} during {what}" + (f": {said}" if said else "")))
 
-    def _call(self, what: str, message: tuple[Any, ...], timeout_s: float) -> Any:
+    def _call(
+        self,
+        what: str,
+        message: tuple[Any, ...],
+        timeout_s: float,
+        wait: Callable[[], None] | None = None,
+    ) -> Any:
         try:
-            send_frame(self._sock, encode_request(message))
+            payload = encode_request(message)
+            if wait is not None:  # the message is ready: only the send is left after it
+                wait()
+            send_frame(self._sock, payload)
             data = self._reader.read(self._max_bytes, timeout_s)
+            self.replied_at = time.perf_counter()
         except TimeoutError:
             if self._proc.poll() is not None:
                 raise self._death(what) from None
@@ -933,16 +946,34 @@ class AgentProcess:
         )
 
     def step(
-        self, reward: float, terminated: bool, truncated: bool, info: Any, observation: Any
+        self,
+        reward: float,
+        terminated: bool,
+        truncated: bool,
+        info: Any,
+        observation: Any,
+        wait: Callable[[], None] | None = None,
     ) -> Any:
-        """The outcome of the last action and the next action: one round trip."""
+        """The outcome of the last action and the next action: one round trip
+        (``wait``, if given, is called once the message is encoded, just before it is
+        sent: the harness's pacing)."""
         message = ("step", reward, terminated, truncated, info, observation)
-        return self._action(self._call("observe/act", message, self.timeout_s))
+        return self._action(self._call("observe/act", message, self.timeout_s, wait))
 
-    def end(self, reward: float, terminated: bool, truncated: bool, info: Any) -> None:
+    def end(
+        self,
+        reward: float,
+        terminated: bool,
+        truncated: bool,
+        info: Any,
+        wait: Callable[[], None] | None = None,
+    ) -> None:
         """The outcome of the episode's last action (no reply awaited)."""
+        payload = encode_request(("end", reward, terminated, truncated, info))
+        if wait is not None:
+            wait()
         with contextlib.suppress(ChannelError):
-            send_frame(self._sock, encode_request(("end", reward, terminated, truncated, info)))
+            send_frame(self._sock, payload)
 
     # -- processes
     @property
