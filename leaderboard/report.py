@@ -345,8 +345,8 @@ def season_text(summaries: list[EntrySummary]) -> str:
         return "No ranked entries."
     if len(seasons) == 1:
         return (
-            f"Season: seed key {seasons[0]}; every entry played the same episodes, and the "
-            "comparisons (P(better), the methods' intervals) pool episodes, unpaired."
+            f"Season: seed key {seasons[0]}; every entry played the same episodes (the "
+            "methods' intervals resample runs within each episode)."
         )
     return (
         f"Entries from {len(seasons)} seasons ({', '.join(seasons)}): entries of different "
