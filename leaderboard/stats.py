@@ -65,7 +65,8 @@ def _resample_indices(rng: np.random.Generator, runs: int, tasks: int, reps: int
     """
     run_idx = rng.integers(0, runs, size=(reps, runs, tasks), dtype=np.int32)
     flat = run_idx * np.int32(tasks) + np.arange(tasks, dtype=np.int32)
-    return flat.reshape(reps, runs * tasks)
+    indices: np.ndarray = flat.reshape(reps, runs * tasks)
+    return indices
 
 
 def stratified_bootstrap(

@@ -58,20 +58,13 @@ INTERNAL = re.compile(
     ),
     re.IGNORECASE,
 )
-#: Files outside this package's documentation work that still mention one, to be
-#: reworded by their owners (the env core's tests).
-NOT_YET = {"tests/test_tabular_solver.py", "tests/benchmarks/test_vector_speed.py"}
 
 
 def test_no_mention_of_internal_issues_or_files(tracked: list[str]) -> None:
     found = {}
     for name in tracked:
         path = ROOT / name
-        if (
-            name in NOT_YET
-            or not path.is_file()
-            or path.suffix in {".pt", ".png", ".npz", ".jsonl"}
-        ):
+        if not path.is_file() or path.suffix in {".pt", ".png", ".npz", ".jsonl"}:
             continue
         try:
             text = path.read_text()

@@ -117,15 +117,15 @@ def test_infinite_horizon_is_the_limit_of_long_time_limits() -> None:
     )
 
 
-def test_issue_figures_frozenlake_penalty() -> None:
-    """Issue 13's hand figures: FrozenLake 4x4, c = 0.01, penalty, gamma 0.99, 100 steps."""
+def test_hand_figures_frozenlake_penalty() -> None:
+    """Figures computed by hand: FrozenLake 4x4, c = 0.01, penalty, gamma 0.99, 100 steps."""
     mdp = tables_from_env(gym.make("FrozenLake-v1"))
     cfg = SolverConfig(0.01, "penalty", discount=0.99, time_limit=100, horizon=1)
     assert round(solve_measure(mdp, cfg).value, 3) == 0.270
     assert round(solve_measure(mdp, cfg.with_changes(horizon=0)).value, 3) == 0.202
 
 
-def test_bonus_farming_is_the_optimum_the_issue_predicts() -> None:
+def test_bonus_farming_is_the_predicted_optimum() -> None:
     """Bonus c = 0.05 on slippery FrozenLake: farming c blind along the top row beats
     playing; with H = T it is worth exactly c (1 - gamma^T) / (1 - gamma)."""
     mdp = tables_from_env(gym.make("FrozenLake-v1"))

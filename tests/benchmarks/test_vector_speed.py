@@ -4,7 +4,7 @@
 
 Every case alternates raw and AC-NOMDP runs over the same pre-drawn actions for
 ``ROUNDS`` rounds and reports the median of the per-round ratios of env steps/s
-(AC-NOMDP / raw) in ``extra_info`` and on stdout, then asserts the issue's target.
+(AC-NOMDP / raw) in ``extra_info`` and on stdout, then asserts its target.
 Timings on a shared 2-core machine are noisy: rerun before concluding.
 """
 
