@@ -504,15 +504,15 @@ def main(argv: list[str]) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1:]))
-
-
 class LatencyProbe(_Base):
-    """Never measures (random engine actions from its own seed) and times every
-    decision: the time from its reply to the next request, per step, printed with its
-    actions at the end of each episode (``LATENCY {json}``) for the test to match with
-    the hidden state it never saw."""
+    """Never measures (random controls from its own seed) and times every decision:
+    the time from its reply to the next message, per step, printed with its actions at
+    the end of each episode (``LATENCY {json}``) for the test to match with the hidden
+    state it never saw (:func:`hidden_classes`)."""
+
+    def __init__(self, observation_space: Any, action_space: Any, **kwargs: Any) -> None:
+        super().__init__(observation_space, action_space, **kwargs)
+        self.controls = int(action_space.n) // 2  # flat: a >= n measures
 
     def reset(self, seed: int | None) -> None:
         super().reset(seed)
@@ -525,7 +525,7 @@ class LatencyProbe(_Base):
         now = time.perf_counter()
         if self.replied is not None:
             self.latency_us.append(round(1e6 * (now - self.replied), 1))
-        action = int(self.rng.integers(4))  # 0-3: an engine, never measure
+        action = int(self.rng.integers(self.controls))  # a control, never measure
         self.actions.append(action)
         self.replied = time.perf_counter()
         return action
@@ -537,3 +537,172 @@ class LatencyProbe(_Base):
                 self.latency_us.append(round(1e6 * (now - self.replied), 1))
             line = {"actions": self.actions, "latency_us": self.latency_us}
             print("LATENCY " + json.dumps(line), flush=True)
+
+
+#: Per env id, the hidden state a never-measuring agent would want to know at each
+#: step (after the step), and what it is called.
+HIDDEN_CLASS = {
+    "ACNOMDP-LunarLander-v0": "a leg on the ground",
+    "ACNOMDP-CartPole-v0": "pole beyond 0.1 rad (near failure)",
+    "ACNOMDP-Acrobot-v0": "tip above the middle height",
+    "ACNOMDP-Pong-v0": "a point scored in this step",
+}
+TABULAR_CLASS = "in the upper half of the state indices"
+
+
+def _hidden(env: Any, before: Any) -> tuple[bool, Any]:
+    u = env.unwrapped
+    if hasattr(u, "legs"):
+        return any(leg.ground_contact for leg in u.legs), None
+    if hasattr(u, "ale"):
+        ram = u.ale.getRAM()
+        score = (int(ram[13]), int(ram[14]))
+        return before is not None and score != before, score
+    if type(u).__name__ == "CartPoleEnv":
+        return bool(abs(u.state[2]) > 0.1), None
+    if type(u).__name__ == "AcrobotEnv":
+        s = u.state
+        return bool(-np.cos(s[0]) - np.cos(s[0] + s[1]) > -1.0), None
+    return bool(u.s >= u.mdp.n_states // 2), None
+
+
+def hidden_classes(
+    env_id: str, env_kwargs: dict[str, Any], reset_seed: int, actions: list[int]
+) -> list[bool]:
+    """The hidden class after each of ``actions``, replayed in-process from the
+    episode's reset seed (the harness's env is deterministic given both)."""
+    import gymnasium as gym
+
+    import acnomdp_envs  # noqa: F401
+
+    env = gym.make(env_id, interface="measure", **env_kwargs)
+    env.reset(seed=reset_seed)
+    _, before = _hidden(env, None)
+    out = []
+    for action in actions:
+        env.step(action)
+        hidden, before = _hidden(env, before)
+        out.append(hidden)
+    env.close()
+    return out
+
+
+WARM_STEPS = 30
+
+
+def by_step_index(steps: list[list[tuple[float, bool]]]) -> list[list[tuple[float, bool]]]:
+    """Latencies less the median latency at the same step of the episode: the first
+    steps of every episode are slower (cache-cold after the resets), a trend the agent
+    sees anyway (it counts its steps) and that would pass for a hidden class that is
+    more common early or late. Steps from ``WARM_STEPS`` on are pooled."""
+    at: dict[int, list[float]] = {}
+    for episode in steps:
+        for i, (latency, _) in enumerate(episode):
+            at.setdefault(min(i, WARM_STEPS), []).append(latency)
+    median = {i: float(np.median(v)) for i, v in at.items()}
+    return [
+        [(latency - median[min(i, WARM_STEPS)], c) for i, (latency, c) in enumerate(episode)]
+        for episode in steps
+    ]
+
+
+def timing_classifier(
+    train: list[tuple[float, bool]], test: list[tuple[float, bool]], permutations: int = 2000
+) -> dict[str, float]:
+    """The best a latency-only agent can do with one threshold: fitted on ``train``
+    (the threshold and side with the best balanced accuracy), scored on ``test``.
+    Returns its held-out balanced accuracy and a one-sided permutation p-value of it
+    (the test's classes shuffled ``permutations`` times: how often chance does as well).
+    """
+    lat = np.array([x for x, _ in train])
+    cls = np.array([c for _, c in train], dtype=bool)
+    best, rule = 0.5, (np.inf, True)
+    for threshold in np.unique(np.quantile(lat, np.linspace(0.02, 0.98, 49))):
+        above = lat > threshold
+        for side in (True, False):
+            guess = above if side else ~above
+            acc = 0.5 * (guess[cls].mean() + (~guess[~cls]).mean())
+            if acc > best:
+                best, rule = acc, (threshold, side)
+    t_lat = np.array([x for x, _ in test])
+    t_cls = np.array([c for _, c in test], dtype=bool)
+    guess = (t_lat > rule[0]) == rule[1]
+
+    def balanced(labels: np.ndarray) -> np.ndarray:  # one row per labelling
+        pos = labels.sum(axis=-1)
+        hits = (labels & guess).sum(axis=-1) / pos
+        rejections = (~labels & ~guess).sum(axis=-1) / (labels.shape[-1] - pos)
+        return np.asarray(0.5 * (hits + rejections))
+
+    held_out = float(balanced(t_cls[None])[0])
+    rng = np.random.default_rng(0)
+    shuffled = np.array([rng.permutation(t_cls) for _ in range(permutations)])
+    p = (1 + int((balanced(shuffled) >= held_out).sum())) / (1 + permutations)
+    return {
+        "train_accuracy": float(best),
+        "accuracy": held_out,
+        "accuracy_p": p,
+        "test_steps": len(test),
+    }
+
+
+def latency_leak(
+    env_id: str, env_kwargs: dict[str, Any], records: list[dict[str, Any]], log: str
+) -> dict[str, Any]:
+    """What a :class:`LatencyProbe` run's latencies (its ``log``, the harness's records
+    of its episodes) tell about the hidden class (``HIDDEN_CLASS``): the median gap,
+    raw and by step index (class minus the rest), a Mann-Whitney U test of the latter
+    (which takes steps as independent: load bursts and runs of one class make it
+    overstate), a Wilcoxon signed-rank test across episodes of each episode's gap
+    (robust to both), and :func:`timing_classifier` fitted on the even episodes,
+    scored on the odd ones.
+
+    The last step of an episode is left out: its message ("end", no observation) is
+    another, and the agent is told the episode ended."""
+    from scipy.stats import mannwhitneyu, wilcoxon
+
+    lines = [json.loads(x[len("LATENCY ") :]) for x in log.splitlines() if x.startswith("LATENCY ")]
+    steps: list[list[tuple[float, bool]]] = []
+    for record, line in zip(records, lines, strict=True):
+        assert record["status"] == "ok" and record["measurements"] == 0, record
+        assert len(line["actions"]) == len(line["latency_us"]) == record["env_steps"]
+        hidden = hidden_classes(env_id, env_kwargs, record["reset_seed"], line["actions"])
+        steps.append(list(zip(line["latency_us"], hidden, strict=True))[:-1])
+    every = [x for episode in steps for x in episode]
+    out: dict[str, Any] = {
+        "decisions": len(every),
+        "in_class": sum(c for _, c in every),
+        "median_us": float(np.median([t for t, _ in every])),
+    }
+    raw_yes = [t for t, c in every if c]
+    raw_no = [t for t, c in every if not c]
+    if len(raw_yes) < 10 or len(raw_no) < 10:
+        return out
+    adjusted = by_step_index(steps)
+    yes = [t for episode in adjusted for t, c in episode if c]
+    no = [t for episode in adjusted for t, c in episode if not c]
+    out |= {
+        "raw_gap_us": float(np.median(raw_yes) - np.median(raw_no)),
+        "gap_us": float(np.median(yes) - np.median(no)),
+        "p": float(mannwhitneyu(yes, no).pvalue),
+    }
+    paired = [  # within each episode holding both: class median minus the rest's
+        float(np.median([t for t, c in e if c]) - np.median([t for t, c in e if not c]))
+        for e in adjusted
+        if any(c for _, c in e) and not all(c for _, c in e)
+    ]
+    if len(paired) >= 6:
+        out |= {
+            "episodes_paired": len(paired),
+            "paired_gap_us": float(np.median(paired)),
+            "paired_p": float(wilcoxon(paired).pvalue),
+        }
+    train = [x for episode in adjusted[0::2] for x in episode]
+    test = [x for episode in adjusted[1::2] for x in episode]
+    if any(c for _, c in train) and 0 < sum(c for _, c in test) < len(test):
+        out |= timing_classifier(train, test)
+    return out
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

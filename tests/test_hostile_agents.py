@@ -793,3 +793,39 @@ def test_a_rerun_with_other_kwargs_or_source_refuses(track: Track, scratch: Path
     with pytest.raises(ResultFileError, match="results exist for another agent source"):
         run_job(Job("same", agent, agent_kwargs={"sleep": 0.0}), one, scratch / "r")
     assert list((scratch / "r").rglob("*.lock")) == []
+
+
+def test_latency_tells_a_never_measuring_agent_nothing(
+    mode: str, scratch: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An agent that never measures and times every answer (LatencyProbe), on
+    LunarLander, where a leg on the ground makes the env step about twice as slow: with
+    the default pacing, a latency threshold fitted on half the episodes does no better
+    than chance at telling ground-contact steps on the other half (one-sided
+    permutation test, p > 0.001), and the per-episode gap (contact minus flight, by
+    step index) is not different from zero (Wilcoxon signed-rank, p > 0.001).
+    Positive control (root mode, where the harness runs in this process): unpaced, the
+    same analysis finds the contact (both p < 0.01)."""
+    pytest.importorskip("Box2D")
+    from leaderboard import runner
+    from tests.hostile_agents import latency_leak
+
+    full = load_track("lunarlander-paper")
+    track = replace(full, seeds=list(range(1, 17)), episodes_per_seed=1)
+    job = replace(_job("LatencyProbe", "latency"), seeds=SeedPlan("public"))
+
+    def leak(results: Path) -> dict[str, Any]:
+        done = play(mode, job, track, results)
+        records = _records(done.path, track)
+        log = done.path.with_suffix(".log").read_text()
+        return latency_leak(track.env_id, track.env_kwargs, records, log)
+
+    paced = leak(scratch / "paced")
+    print(f"paced ({mode}): {paced}")
+    assert paced["in_class"] > 20 and paced["decisions"] - paced["in_class"] > 500, paced
+    assert paced["accuracy_p"] > 1e-3 and paced["paired_p"] > 1e-3, paced
+    if mode == "root":
+        monkeypatch.setattr(runner, "PACING_GRID_S", None)
+        unpaced = leak(scratch / "unpaced")
+        print(f"unpaced: {unpaced}")
+        assert unpaced["accuracy_p"] < 0.01 and unpaced["paired_p"] < 0.01, unpaced

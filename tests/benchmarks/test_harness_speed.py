@@ -14,6 +14,7 @@ the same policy played in-process (run on demand, needs the sandbox).
 
 from __future__ import annotations
 
+import json
 import socket
 import statistics
 import subprocess
@@ -135,73 +136,59 @@ def test_pong_through_the_harness_vs_in_process(benchmark: Any) -> None:
     assert result["ratio"] > 0
 
 
-def _latency_by_contact(
-    results: Path, entry: str, paced: bool, monkeypatch: pytest.MonkeyPatch
+#: Episodes per track for the latency measurement (about 2,000 decisions each).
+LATENCY_EPISODES = {"ACNOMDP-Pong-v0": 2, "ACNOMDP-LunarLander-v0": 24, "ACNOMDP-Acrobot-v0": 10}
+
+
+def latency_by_class(
+    results: Path, track_name: str, entry: str, pacing: bool, episodes: int | None = None
 ) -> dict[str, Any]:
-    """A never-measuring LunarLander agent's per-step response latency, split by the
-    hidden state it never saw (a leg on the ground or not, replayed in-process)."""
-    import json
+    """A never-measuring agent's per-step response latency through ``run_job`` (the
+    default ``run``), against the hidden state it never saw
+    (``tests/hostile_agents.py``: ``HIDDEN_CLASS``, ``latency_leak``)."""
     from dataclasses import replace
 
     from leaderboard import runner
     from leaderboard.results import read_results
     from leaderboard.runner import Job, SeedPlan, run_job
     from leaderboard.tracks import load_track
+    from tests.hostile_agents import latency_leak
 
-    monkeypatch.setattr(runner, "PACING_GRID_S", DEFAULT_GRID_S if paced else None)
-    track = replace(load_track("lunarlander-paper"), seeds=list(range(1, 31)), episodes_per_seed=1)
+    saved = runner.PACING_GRID_S
+    runner.PACING_GRID_S = DEFAULT_GRID_S if pacing else None
+    full = load_track(track_name)
+    n = episodes or LATENCY_EPISODES.get(full.env_id, 60)
+    track = replace(full, seeds=list(range(1, n + 1)), episodes_per_seed=1)
     job = Job(entry, f"{HOSTILE}:LatencyProbe", seeds=SeedPlan("public"))
-    t0 = time.perf_counter()
-    report = run_job(job, track, results)
-    wall = time.perf_counter() - t0
-    episodes = read_results(report.path, track).episodes
-    logged = report.path.with_suffix(".log").read_text().splitlines()
-    lines = [json.loads(x[len("LATENCY ") :]) for x in logged if x.startswith("LATENCY ")]
-    contact: list[float] = []
-    flight: list[float] = []
-    for record, line in zip(episodes, lines, strict=True):
-        assert record["status"] == "ok" and record["measurements"] == 0
-        assert len(line["actions"]) == len(line["latency_us"]) == record["env_steps"]
-        env = gym.make(track.env_id, interface="measure", **track.env_kwargs)
-        env.reset(seed=record["reset_seed"])
-        lander = env.unwrapped
-        for action, latency in zip(line["actions"], line["latency_us"], strict=True):
-            env.step(action)
-            legs = lander.legs  # type: ignore[attr-defined]
-            (contact if any(leg.ground_contact for leg in legs) else flight).append(latency)
-        env.close()
-    gap = statistics.median(contact) - statistics.median(flight)
-    from scipy.stats import mannwhitneyu
-
-    return {
-        "gap_us": gap,
-        "p": float(mannwhitneyu(contact, flight).pvalue),
-        "contact": len(contact),
-        "flight": len(flight),
-        "wall_s": wall,
-        "median_us": statistics.median(contact + flight),
-    }
+    try:
+        t0 = time.perf_counter()
+        report = run_job(job, track, results)
+        wall = time.perf_counter() - t0
+    finally:
+        runner.PACING_GRID_S = saved
+    records = read_results(report.path, track).episodes
+    log = report.path.with_suffix(".log").read_text()
+    found = latency_leak(track.env_id, track.env_kwargs, records, log)
+    return {"track": track_name, "paced": pacing, "wall_s": wall} | found
 
 
-def test_latency_reveals_no_ground_contact(
-    benchmark: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """LunarLander: the median response latency on steps with a leg on the ground minus
-    that in flight, seen by an agent that never measures -- unpaced (the leak) and paced
-    (the harness's default: every decision answered a fixed quantum after the reply)."""
-    pytest.importorskip("Box2D")
-    unpaced = _latency_by_contact(tmp_path, "unpaced", False, monkeypatch)
-    paced = _latency_by_contact(tmp_path, "paced", True, monkeypatch)
+TRACK_NAMES = sorted(
+    p.stem for p in (Path(__file__).resolve().parents[2] / "leaderboard" / "tracks").glob("*.json")
+)
+
+
+@pytest.mark.parametrize("track_name", TRACK_NAMES)
+def test_latency_reveals_no_hidden_state(benchmark: Any, tmp_path: Path, track_name: str) -> None:
+    """Every official track: the median response latency on steps of the hidden class
+    minus the rest, seen by an agent that never measures, unpaced (the leak) and paced
+    (the harness's default), with the evaluation's wall time paced/unpaced."""
+    if "lunarlander" in track_name:
+        pytest.importorskip("Box2D")
+    if "pong" in track_name:
+        pytest.importorskip("ale_py")
+    unpaced = latency_by_class(tmp_path, track_name, "unpaced", False)
+    paced = latency_by_class(tmp_path, track_name, "paced", True)
     benchmark.extra_info.update(unpaced=unpaced, paced=paced)
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)
-    print(
-        f"\nLunarLander latency gap contact - flight: unpaced {unpaced['gap_us']:+.1f} us "
-        f"(p = {unpaced['p']:.1e}) "
-        f"(median {unpaced['median_us']:.0f} us, {unpaced['contact']} contact / "
-        f"{unpaced['flight']} flight steps), paced {paced['gap_us']:+.1f} us (p = "
-        f"{paced['p']:.1e}, median "
-        f"{paced['median_us']:.0f} us); evaluation wall time paced/unpaced "
-        f"{paced['wall_s'] / unpaced['wall_s']:.2f}"
-    )
-    assert unpaced["contact"] > 50 and unpaced["flight"] > 50
-    assert abs(paced["gap_us"]) < max(3.0, abs(unpaced["gap_us"]) / 4)
+    print(f"\nLATENCY {json.dumps({'unpaced': unpaced, 'paced': paced})}")
+    assert paced["decisions"] == unpaced["decisions"]
