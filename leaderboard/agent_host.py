@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     sock = socket.socket(fileno=int(args[0]))
     host = _Host(sock)
-    reader = FrameReader(sock)
+    reader = FrameReader(sock, blocking=True)
     while True:
         try:
             message = decode_request(reader.read(MAX_REQUEST_BYTES, timeout_s=1e9))

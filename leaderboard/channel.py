@@ -20,7 +20,9 @@ Example:
 from __future__ import annotations
 
 import json
+import math
 import pickle
+import select
 import socket
 import struct
 import time
@@ -37,10 +39,23 @@ class ChannelError(RuntimeError):
     """The peer broke the protocol: closed, too slow, too big, too deep, not JSON."""
 
 
-def send_frame(sock: socket.socket, payload: bytes) -> None:
-    """Send one frame (raises ``ChannelError`` if the peer is gone)."""
+def send_frame(sock: socket.socket, payload: bytes, timeout_s: float = 10.0) -> None:
+    """Send one frame (raises ``ChannelError`` if the peer is gone, or, on a
+    non-blocking socket, has not taken it within ``timeout_s``)."""
+    data = memoryview(_LENGTH.pack(len(payload)) + payload)
     try:
-        sock.sendall(_LENGTH.pack(len(payload)) + payload)
+        if sock.gettimeout() != 0.0:
+            sock.sendall(data)
+            return
+        deadline = time.monotonic() + timeout_s
+        while data:
+            try:
+                data = data[sock.send(data) :]
+            except BlockingIOError:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise ChannelError("channel closed (the peer took no data in time)") from None
+                select.select([], [sock], [], left)
     except OSError as e:
         raise ChannelError(f"channel closed ({e.strerror or e})") from None
 
@@ -56,21 +71,34 @@ class FrameReader:
         (b'one', b'two')
     """
 
-    def __init__(self, sock: socket.socket) -> None:
+    def __init__(self, sock: socket.socket, blocking: bool = False) -> None:
         self.sock = sock
         self._buf = bytearray()
+        #: ``blocking``: no timeout at all (the agent's side, which waits for the
+        #: harness as long as it takes): one ``recv`` per read. Otherwise (the harness)
+        #: the socket is made non-blocking once: a read is a ``poll`` with the time
+        #: left and a ``recv``, without a ``settimeout`` (an ``ioctl``) each time, and
+        #: a send is one ``send`` (a socket with a timeout polls before it).
+        self.blocking = blocking
+        sock.setblocking(blocking)
+        self._poll = select.poll()
+        self._poll.register(sock, select.POLLIN)
 
     def _fill(self, deadline: float) -> None:
-        left = deadline - time.monotonic()
-        if left <= 0:
-            raise TimeoutError
-        self.sock.settimeout(left)
-        try:
-            chunk = self.sock.recv(1 << 16)
-        except TimeoutError:
-            raise
-        except OSError as e:
-            raise ChannelError(f"channel closed ({e.strerror or e})") from None
+        while True:
+            if not self.blocking:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError
+                if not self._poll.poll(math.ceil(left * 1000)):
+                    continue
+            try:
+                chunk = self.sock.recv(1 << 16)
+                break
+            except BlockingIOError:
+                continue
+            except OSError as e:
+                raise ChannelError(f"channel closed ({e.strerror or e})") from None
         if not chunk:
             raise ChannelError("channel closed")
         self._buf += chunk
@@ -82,7 +110,7 @@ class FrameReader:
             TimeoutError: nothing complete arrived in time.
             ChannelError: the peer closed, or announced more than ``max_bytes``.
         """
-        deadline = time.monotonic() + timeout_s
+        deadline = 0.0 if self.blocking else time.monotonic() + timeout_s
         buf = self._buf
         while len(buf) < _LENGTH.size:
             self._fill(deadline)
@@ -153,17 +181,23 @@ def decode_reply(data: bytes, max_depth: int) -> Any:
 
 
 def encode_reply(value: Any) -> bytes:
-    """What an agent process sends (JSON)."""
+    """What an agent process sends (JSON); a plain discrete action without the encoder
+    (about 0.5 us instead of 3).
+
+    Example:
+        >>> encode_reply({"ok": True, "value": 3})
+        b'{"ok":true,"value":3}'
+        >>> encode_reply({"ok": True, "value": [0.5, 1]})
+        b'{"ok":true,"value":[0.5,1]}'
+    """
+    if type(value) is dict and len(value) == 2 and value.get("ok") is True:
+        action = value.get("value")
+        if type(action) is int:
+            return b'{"ok":true,"value":%d}' % action
     return _ENCODER.encode(value).encode()
 
 
 _ARRAY = "\x00ndarray"
-
-
-def _pack(item: Any) -> Any:
-    if type(item) is np.ndarray:  # raw bytes: unpickling an ndarray costs ~10 us, this ~1
-        return (_ARRAY, item.dtype.str, item.shape, item.tobytes())
-    return item
 
 
 def _unpack(item: Any) -> Any:
@@ -181,7 +215,10 @@ def encode_request(value: tuple[Any, ...]) -> bytes:
         >>> decode_request(encode_request(message))
         ('start', 7, array([0., 1., 2.]))
     """
-    return pickle.dumps(tuple(_pack(v) for v in value), protocol=pickle.HIGHEST_PROTOCOL)
+    packed = tuple(  # arrays as raw bytes: unpickling an ndarray costs ~10 us, this ~1
+        (_ARRAY, v.dtype.str, v.shape, v.tobytes()) if type(v) is np.ndarray else v for v in value
+    )
+    return pickle.dumps(packed, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def decode_request(data: bytes) -> tuple[Any, ...]:

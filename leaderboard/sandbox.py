@@ -864,7 +864,7 @@ class AgentProcess:
             payload = encode_request(message)
             if wait is not None:  # the message is ready: only the send is left after it
                 wait()
-            send_frame(self._sock, payload)
+            send_frame(self._sock, payload, timeout_s)
             data = self._reader.read(self._max_bytes, timeout_s)
             self.replied_at = time.perf_counter()
         except TimeoutError:
