@@ -34,8 +34,8 @@ STEPS = 5_000
 
 #: (interface, budget in us per env step over the bare env). The plain rule objects miss
 #: both (README, "Speed": measured 2026-12-21 under load ~3, measure 7.5 us and macro
-#: 7.0 us; by instruction count 18.6k and 16.5k per env step over the bare env, against
-#: 8.4k and 7.5k for the generated step they replaced). The assertion is a regression
+#: 7.0 us; by instruction count 18.4k and 15.3k per env step over the bare env, against
+#: 7.7k and 7.5k for the generated step they replaced). The assertion is a regression
 #: ceiling at 3x the budget; the budget is printed beside the measurement.
 BUDGETS = [("measure", 3.5), ("macro", 4.0)]
 CEILING = 3.0
