@@ -10,7 +10,7 @@ Examples::
     acnomdp-leaderboard run --agent examples/lean_agent.py:LeanAgent --entry my-agent \\
         --track cartpole-paper
 
-    # rebuild LEADERBOARD.md and site/index.html from result files
+    # rebuild LEADERBOARD.md and the page (site/index.html) from result files
     acnomdp-leaderboard build --results-dir runs/leaderboard/results
 
     # maintainers: a fresh secret key for a new evaluation season
@@ -248,20 +248,24 @@ def _write_text(path: Path, text: str) -> None:
         fh.write(text)
 
 
-def build(tracks: list[Track], results_dir: Path, out_dir: Path) -> str:
-    """Write LEADERBOARD.md and site/index.html for ``tracks``; return the Markdown.
+def build(
+    tracks: list[Track], results_dir: Path, out_dir: Path, site_dir: Path | None = None
+) -> str:
+    """Write LEADERBOARD.md into ``out_dir`` and the page ``index.html`` into ``site_dir``
+    (default ``out_dir/site``) for ``tracks``; return the Markdown.
 
     Refuses (``ValueError``) a results directory that does not exist and a symlink where
-    it writes (the out-dir, its site/ and the two files)."""
+    it writes (the out-dir, the site dir and the two files)."""
     if not Path(results_dir).is_dir():
         raise ValueError(f"--results-dir: no such directory: {results_dir}")
-    _no_symlinks(out_dir, out_dir / "site")
+    site_dir = out_dir / "site" if site_dir is None else site_dir
+    _no_symlinks(out_dir, site_dir)
     loaded = [(t, *load_track_results(t, results_dir)) for t in tracks]
     text = markdown(loaded)
     out_dir.mkdir(parents=True, exist_ok=True)
     _write_text(out_dir / "LEADERBOARD.md", text + "\n")
-    (out_dir / "site").mkdir(exist_ok=True)
-    _write_text(out_dir / "site" / "index.html", html_page(loaded))
+    site_dir.mkdir(parents=True, exist_ok=True)
+    _write_text(site_dir / "index.html", html_page(loaded))
     return text
 
 
@@ -406,7 +410,7 @@ def _parser() -> argparse.ArgumentParser:
         "--publish",
         action="store_true",
         help="maintainers: evaluate on fresh secret seeds from --seed-key into the package's "
-        "published results and rebuild its LEADERBOARD.md and site/",
+        "published results and rebuild its LEADERBOARD.md (the page goes under ./runs)",
     )
     ref.add_argument("--seed-key", default=None, help="secret key file (hex) for --publish")
     run = sub.add_parser(
@@ -468,7 +472,8 @@ def _parser() -> argparse.ArgumentParser:
     bld.add_argument(
         "--publish",
         action="store_true",
-        help="maintainers: write the package's tracked LEADERBOARD.md and site/",
+        help="maintainers: write the package's tracked LEADERBOARD.md (the page goes to "
+        "./runs/leaderboard/published/site)",
     )
     return parser
 
@@ -578,8 +583,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     # The published board always holds every track (a partial one would drop the others).
     board_tracks = _tracks("all") if publish else tracks
+    # --publish writes the tracked LEADERBOARD.md; the page is generated, never tracked:
+    # it goes under ./runs.
+    site_dir = scratch_dir() / "published" / "site" if publish else None
     try:
-        print(build(board_tracks, args.results_dir, args.out_dir))
+        print(build(board_tracks, args.results_dir, args.out_dir, site_dir))
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
