@@ -29,7 +29,7 @@ import pytest
 import acnomdp_envs  # noqa: F401
 from leaderboard.protocol import build_agent
 from leaderboard.runner import PACING_GRID_S as DEFAULT_GRID_S
-from leaderboard.runner import locate_agent, play_episode
+from leaderboard.runner import PACING_QUANTUM_S, Pacer, locate_agent, play_episode
 from leaderboard.sandbox import AgentProcess, View, sandbox_problem
 
 ROUNDS = 5
@@ -81,17 +81,21 @@ def _in_process(env: gym.Env[Any, Any], agent: Any, seeds: list[int]) -> tuple[f
     return time.perf_counter() - t0, decisions
 
 
-def _harnessed(env: gym.Env[Any, Any], proc: AgentProcess, seeds: list[int]) -> tuple[float, int]:
+def _harnessed(
+    env: gym.Env[Any, Any], proc: AgentProcess, seeds: list[int], pacer: Pacer | None = None
+) -> tuple[float, int]:
     t0 = time.perf_counter()
     decisions = 0
     for seed in seeds:
-        truth = play_episode(env, proc, (seed, seed), 600.0)
+        truth = play_episode(env, proc, (seed, seed), 600.0, pacer)
         decisions += truth.decisions
         proc.end_episode()
     return time.perf_counter() - t0, decisions
 
 
-def _compare(env_id: str, agent: str, seeds: list[int]) -> dict[str, float]:
+def _compare(
+    env_id: str, agent: str, seeds: list[int], pacer: Pacer | None = None
+) -> dict[str, float]:
     env = gym.make(env_id)
     local = build_agent(agent, env.observation_space, env.action_space)
     where = locate_agent(agent)  # what run shows the sandbox of it
@@ -100,7 +104,7 @@ def _compare(env_id: str, agent: str, seeds: list[int]) -> dict[str, float]:
     rows = []
     for _ in range(ROUNDS):
         t_local, n_local = _in_process(env, local, seeds)
-        t_harness, n_harness = _harnessed(env, proc, seeds)
+        t_harness, n_harness = _harnessed(env, proc, seeds, pacer)
         rows.append((t_local, n_local, t_harness, n_harness))
     proc.close()
     overhead = statistics.median((th / nh - tl / nl) for tl, nl, th, nh in rows)
@@ -109,29 +113,40 @@ def _compare(env_id: str, agent: str, seeds: list[int]) -> dict[str, float]:
 
 
 def test_cartpole_overhead_per_decision(benchmark: Any) -> None:
-    """Per-decision overhead of the sandboxed harness vs a raw pipe round trip."""
-    result = _compare("ACNOMDP-CartPole-v0", "examples.lean_agent:LeanAgent", list(range(20)))
+    """Per-decision overhead of the sandboxed harness vs a raw pipe round trip, without
+    pacing (the channel's own cost) and with the pacing of official runs."""
+    agent, seeds = "examples.lean_agent:LeanAgent", list(range(20))
+    result = _compare("ACNOMDP-CartPole-v0", agent, seeds)
     raw = raw_round_trip_s()
     result |= {"raw_round_trip_s": raw, "overhead_over_raw": result["overhead_s"] / raw}
+    paced = _compare("ACNOMDP-CartPole-v0", agent, seeds[:4], Pacer(DEFAULT_GRID_S or 1e-3))
+    result |= {"paced_overhead_s": paced["overhead_s"], "paced_ratio": paced["ratio"]}
     benchmark.extra_info.update(result, target=2.0)
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)
     print(
         f"\nCartPole: harness overhead {1e6 * result['overhead_s']:.1f} us/decision, raw "
         f"round trip {1e6 * raw:.1f} us: {result['overhead_over_raw']:.2f}x (target <= 2); "
-        f"harness/in-process speed {result['ratio']:.3f}"
+        f"harness/in-process speed {result['ratio']:.3f}; paced (official runs): "
+        f"{1e6 * paced['overhead_s']:.0f} us/decision, speed {paced['ratio']:.4f}"
     )
     assert result["overhead_over_raw"] > 0
 
 
 def test_pong_through_the_harness_vs_in_process(benchmark: Any) -> None:
-    """A random Pong policy evaluated through the harness vs played in-process."""
+    """A random Pong policy evaluated through the harness vs played in-process, without
+    pacing and with the pacing of official runs (a 3 ms quantum on Pong)."""
     pytest.importorskip("ale_py")
-    result = _compare("ACNOMDP-Pong-v0", "baselines.reference_agents:RandomAgent", [0])
+    agent = "baselines.reference_agents:RandomAgent"
+    result = _compare("ACNOMDP-Pong-v0", agent, [0])
+    quantum = PACING_QUANTUM_S.get("ACNOMDP-Pong-v0", DEFAULT_GRID_S or 1e-3)
+    paced = _compare("ACNOMDP-Pong-v0", agent, [0], Pacer(quantum))
+    result |= {"paced_ratio": paced["ratio"]}
     benchmark.extra_info.update(result, target=0.5)
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)
     print(
         f"\nPong: harness/in-process env steps/s {result['ratio']:.3f} (target >= 0.5), "
-        f"overhead {1e6 * result['overhead_s']:.0f} us/decision"
+        f"overhead {1e6 * result['overhead_s']:.0f} us/decision; paced (official runs): "
+        f"{paced['ratio']:.3f}"
     )
     assert result["ratio"] > 0
 
