@@ -224,7 +224,6 @@ def test_a_new_reward_mode_is_one_class_and_one_registry_line(half_mode: str) ->
     """Validation, both single-env wrappers, the vector layer, the multi-agent layer, the
     payment table and the exact solver all take the toy mode without another edit."""
     assert any("``half``" in row[0] for row in rules.payment_table())
-    assert "reward_mode='half'" in _docs_extension().rules_rst("payment")  # the docs' table
     # single env: an unmeasured CartPole step pays c + r/2 under bonus
     env = gym.make("ACNOMDP-CartPole-v0", cost=0.25, reward_mode=half_mode)
     env.reset(seed=0)
@@ -238,12 +237,6 @@ def test_a_new_reward_mode_is_one_class_and_one_registry_line(half_mode: str) ->
     envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=2, cost=0.25, reward_mode=half_mode)
     envs.reset(seed=0)
     assert envs.step(np.array([0, 2]))[1].tolist() == pytest.approx([0.75, 1.0])
-    # multi-agent layer
-    from acnomdp_envs.multiagent import rps_v0
-
-    par = rps_v0.parallel_env(cost=0.25, reward_mode=half_mode)
-    par.reset(seed=0)
-    assert par.possible_agents  # the config was accepted for every agent
     # the exact tabular solver, macro interface (observations do not depend on the mode,
     # so a policy's value is linear in the paid share): the withhold optimum's policy is
     # worth, under the toy mode, the mean of its values under withhold and reveal, and
@@ -264,6 +257,30 @@ def test_a_new_reward_mode_is_one_class_and_one_registry_line(half_mode: str) ->
     # and an unknown name is still refused, naming the setting and the choices
     with pytest.raises(ValueError, match=r"reward_mode must be one of .*'half'"):
         gym.make("ACNOMDP-CartPole-v0", reward_mode="quarter")
+
+
+def test_a_new_reward_mode_reaches_the_docs_table(half_mode: str) -> None:
+    assert f"reward_mode='{half_mode}'" in _docs_extension().rules_rst("payment")
+
+
+def test_a_new_reward_mode_reaches_the_multiagent_layer(half_mode: str) -> None:
+    """Each agent of a Parallel env is paid by the toy mode (RPS: reward only at the end
+    of a round, so an unmeasured agent is paid c + half of that round's reward)."""
+    pytest.importorskip("pettingzoo")
+    from acnomdp_envs.multiagent import rps_v0
+
+    env = rps_v0.parallel_env(cost=0.25, reward_mode=half_mode)
+    env.reset(seed=0)
+    # rock against paper, neither measures: rewards -1 and +1 on a step that does not end
+    first, second = env.possible_agents
+    _, rewards, terminations, truncations, _ = env.step({first: 0, second: 1})
+    assert not any(terminations.values()) and not any(truncations.values())
+    truths = env.ground_truth
+    for agent, reward in rewards.items():
+        r_ext = truths[agent].step_extrinsic[-1]
+        assert r_ext != 0.0
+        assert reward == pytest.approx(0.25 + 0.5 * r_ext)
+        assert truths[agent].withheld == pytest.approx(0.5 * r_ext)
 
 
 # ------------------------------------------------------------ ordinary Gymnasium wrappers
