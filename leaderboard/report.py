@@ -41,7 +41,8 @@ BOARD_NOTES = (
     "lower reference's score (0 = optimal, 1 = no better than the best no-training "
     "agent). A failed episode counts as unsuccessful and scores the track's failure "
     "score in both returns. Only complete result files are ranked. Entries run without "
-    "the sandbox or on public seeds are labelled."
+    "the sandbox, without a per-sandbox memory limit (a harness run as an unprivileged "
+    "user) or on public seeds are labelled."
 )
 
 
@@ -200,10 +201,23 @@ def pooled_ratio(records: list[dict[str, Any]]) -> float:
 
 
 def official_label(header: dict[str, Any]) -> str:
-    """Why a result is not official ("" when it is: sandboxed, secret or replayed seeds)."""
+    """Why a result is not official ("" when it is: sandboxed with per-sandbox limits,
+    secret or replayed seeds).
+
+    A sandbox whose memory limit was per process (no cgroup: a harness run as an
+    unprivileged user) let an entry's processes together take more than the limit, so
+    its results are labelled unofficial.
+
+    Example:
+        >>> official_label({"sandbox": "bubblewrap 0.8.0; userns nproc, memory per process",
+        ...                 "seed_mode": "secret"})
+        'unofficial: memory limit per process, not per sandbox'
+    """
     notes = []
     if header["sandbox"] == "none":
         notes.append("unofficial: no sandbox")
+    elif "memory per process" in header["sandbox"]:
+        notes.append("unofficial: memory limit per process, not per sandbox")
     if header["seed_mode"] == "public":
         notes.append("development: public seeds")
     return "; ".join(notes)
