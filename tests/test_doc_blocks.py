@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from acnomdp_envs import rules
+
 ROOT = Path(__file__).resolve().parents[1]
 FILES = [
     ROOT / "README.md",
@@ -52,12 +54,20 @@ def test_python_block_runs_on_its_own(
     name: str, index: int, block: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.chdir(tmp_path)
+    # A block may register a rule (docs/ARCHITECTURE.md adds a toy reward mode): the
+    # registries are restored afterwards, so no later test sees it.
+    registries = (rules.COST_MODELS, rules.REWARD_MODES, rules.STALE_FILLS)
+    saved = [dict(registry) for registry in registries]
     try:
         exec(compile(block, f"{name} block {index}", "exec"), {"__name__": "__main__"})
     except ModuleNotFoundError as e:
         if e.name is not None and e.name.split(".")[0] in OPTIONAL:
             pytest.skip(f"needs {e.name} (an optional extra)")
         raise
+    finally:
+        for registry, before in zip(registries, saved, strict=True):
+            registry.clear()
+            registry.update(before)
     assert os.listdir(tmp_path) == [], "a doc example wrote files into the working directory"
 
 
