@@ -1,21 +1,10 @@
 """Reward accounting: the payment rule applied step by step, and the episode's truth.
 
-The reward paid for one env step (a macro step pays the sum over its steps), as the
-payment rule (:class:`acnomdp_envs.rules.PaymentRule`) defines it:
-
-======================================  =========================  ======================
-step                                    ``cost_model="bonus"``     ``cost_model="penalty"``
-======================================  =========================  ======================
-measured                                r_ext + deferred           r_ext + deferred - c
-unmeasured, ``withhold``                c                          0
-unmeasured, ``defer``                   c (r_ext is held)          0 (r_ext is held)
-unmeasured, ``reveal``                  c + r_ext                  r_ext
-unmeasured, and it ends the episode     c + r_ext + deferred       r_ext + deferred
-======================================  =========================  ======================
-
-The :class:`RewardAccountant` applies that rule and keeps the env-side ground truth
-(true extrinsic return, withheld reward, per-step log) for an evaluation harness. None
-of the ground truth is part of what an agent receives.
+The :class:`RewardAccountant` pays each env step by the payment rule
+(:class:`acnomdp_envs.rules.PaymentRule`, whose module holds the payment table; a macro
+step pays the sum over its steps) and keeps the env-side ground truth (true extrinsic
+return, withheld reward, per-step log) for an evaluation harness. None of the ground
+truth is part of what an agent receives.
 """
 
 from __future__ import annotations

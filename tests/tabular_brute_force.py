@@ -1,7 +1,7 @@
 """Brute-force optima of tiny AC-NOMDPs, written independently of the solver.
 
 Nothing here shares code with :mod:`acnomdp_envs.tabular`: the payments are the table
-of :mod:`acnomdp_envs.accounting` applied to single sampled paths, and the agent's
+of :mod:`acnomdp_envs.rules.payment` applied to single sampled paths, and the agent's
 information is the literal observation history (what it measured, the reward paid,
 whether the episode ended). :func:`measure_optimum` is the expectimax over observation
 histories (the best deterministic history-dependent policy: the max over policies

@@ -4,7 +4,7 @@ A small scripted base env (rewards, ending and hidden observations all chosen by
 Hypothesis) is wrapped in :class:`MeasureWrapper` and :class:`MacroWrapper` under every
 ``cost_model`` and ``reward_mode``, with and without ``sticky_actions``; random action
 sequences are checked against the
-payment table of :mod:`acnomdp_envs.accounting`, both on the env side
+payment table of :mod:`acnomdp_envs.rules.payment`, both on the env side
 (``env.ground_truth``) and on the agent side (rewards and info returned by ``step``).
 The no-leak tests run two copies of the base env that differ only in the observations
 of the states the agent chose not to measure, and require everything the agent

@@ -99,7 +99,7 @@ class ParallelMeasureWrapper(ParallelACNOMDPWrapper):
     Each live agent acts every step. An agent that measures gets the true observation
     of the next state (and the base env's info under ``info["base_info"]``); one that
     does not gets its stale fill with the freshness flag off and no base info, and is
-    paid by the payment table of :mod:`acnomdp_envs.accounting`, each agent with its own
+    paid by the payment table of :mod:`acnomdp_envs.rules.payment`, each agent with its own
     cost, cost model, reward mode and fill.
 
     Example:

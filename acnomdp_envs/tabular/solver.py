@@ -1,6 +1,6 @@
 """Exact backward induction for tabular AC-NOMDPs, both interfaces.
 
-Payments follow :mod:`acnomdp_envs.accounting` exactly: a measured step pays
+Payments follow :mod:`acnomdp_envs.rules.payment` exactly: a measured step pays
 ``r + deferred (- c with "penalty")``; an unmeasured step pays ``c`` ("bonus") and,
 with ``"reveal"``, ``r``; an unmeasured step that ends the episode (termination, or the
 time limit) pays ``c (bonus) + r + deferred``; the reset state is free. A macro step

@@ -12,7 +12,7 @@ class MacroWrapper(ACNOMDPWrapper):
     """An AC-NOMDP whose actions are ``(control, k)``: apply ``control`` k times.
 
     Only the k-th resulting state is measured: steps ``1..k-1`` are unmeasured and pay
-    the unmeasured reward of :mod:`acnomdp_envs.accounting`, step ``k`` is measured.
+    the unmeasured reward of :mod:`acnomdp_envs.rules.payment`, step ``k`` is measured.
     If the episode ends after ``j < k`` steps, the macro step returns at once with the
     final state measured (so every decision ends in exactly one measurement). The
     reward returned is the sum over the steps taken; ``info["step_rewards"]`` lists

@@ -14,7 +14,7 @@ class MeasureWrapper(ACNOMDPWrapper):
     The measurement choice made with the action at time ``t`` decides whether
     ``s_{t+1}`` is observed; the reset observation is measured and free. An unmeasured
     step returns the stale fill (``stale``) with the freshness flag off, pays the
-    reward of the table in :mod:`acnomdp_envs.accounting`, and its info carries no
+    reward of the table in :mod:`acnomdp_envs.rules.payment`, and its info carries no
     base-env info. Works on any Gymnasium env with a Discrete or Box action space
     (``action_encoding="tuple"`` for any other).
 
