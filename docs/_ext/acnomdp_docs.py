@@ -37,7 +37,13 @@ PUBLIC_API = ("acnomdp_envs", "acnomdp_envs.vector", "acnomdp_envs.multiagent")
 #: Packages documented module by module (every non-private submodule).
 MODULE_API = ("leaderboard", "baselines")
 #: Modules of ``acnomdp_envs`` outside its ``__all__`` that users call directly.
-EXTRA_MODULES = ("acnomdp_envs.demo",)
+EXTRA_MODULES = (
+    "acnomdp_envs.rules.payment",
+    "acnomdp_envs.rules.stale",
+    "acnomdp_envs.rules.measurement",
+    "acnomdp_envs.layer",
+    "acnomdp_envs.demo",
+)
 
 #: (title, which tasks, whether their pages join the navigation). The ALE games' pages
 #: are orphans reached from their table: 104 more entries in the sidebar of every page
