@@ -146,6 +146,8 @@ def play(mode: str, job: Job, track: Track, results_dir: Path) -> JobReport:
     _own(results_dir.parent, mode)
     uid, gid = pwd.getpwnam(TEST_USER).pw_uid, pwd.getpwnam(TEST_USER).pw_gid
     env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": str(results_dir.parent)}
+    if tempfile.tempdir is not None:  # a test's private temporary directory (see below)
+        env["TMPDIR"] = tempfile.tempdir
     argv = [sys.executable, HOSTILE, str(spec_file)]
     done = subprocess.run(
         _user_command(argv, uid, gid), capture_output=True, text=True, env=env, check=False
@@ -616,7 +618,7 @@ def test_a_spent_key_is_refused(
 
 
 def test_weights_are_opened_as_the_agent_without_symlinks(
-    mode: str, track: Track, scratch: Path
+    mode: str, track: Track, scratch: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Weights that are a symlink (to a root-only file, to /dev/zero), a device, or a
     file the agent's uid may not read are refused before any episode; nothing is
@@ -636,7 +638,13 @@ def test_weights_are_opened_as_the_agent_without_symlinks(
     }
     if IS_ROOT:
         cases[str(secret)] = "not readable"
-    copies = set(Path("/tmp").glob("acnomdp-weights-*"))
+    # The harness's weights copies go to a temporary directory of this test's own, so
+    # what another test (or another pytest worker) copies meanwhile is not counted.
+    private = scratch / "tmp"
+    private.mkdir()
+    _own(private, mode)
+    monkeypatch.setattr(tempfile, "tempdir", str(private))
+    copies = set(private.glob("acnomdp-weights-*"))
     try:
         for name, why in cases.items():
             path = name if name.startswith("/") else str(weights / name)
@@ -646,7 +654,7 @@ def test_weights_are_opened_as_the_agent_without_symlinks(
             assert not result_path(scratch / "results", one, "weights").exists()
     finally:
         secret.unlink()
-    assert set(Path("/tmp").glob("acnomdp-weights-*")) == copies
+    assert set(private.glob("acnomdp-weights-*")) == copies == set()
 
 
 def test_memory_is_limited_per_sandbox(mode: str, track: Track, scratch: Path) -> None:
