@@ -10,7 +10,11 @@ defines fails the collection, so a renamed test cannot drift back into the defau
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import pytest
+
+from tests.devtools import DevTools, find_chromium
 
 #: ``file::test`` names (without parameters) of the long integration tests.
 INTEGRATION = {
@@ -46,3 +50,17 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     )
     if missing:
         raise pytest.UsageError(f"tests/conftest.py INTEGRATION names unknown tests: {missing}")
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DevTools]:
+    """Debian's headless chromium, driven over the DevTools protocol (the page tests of
+    test_docs.py and test_leaderboard_site.py); skips where it is not installed."""
+    chromium = find_chromium()
+    if chromium is None:
+        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
+    tools = DevTools(chromium, tmp_path_factory.mktemp("chromium-profile"))
+    try:
+        yield tools
+    finally:
+        tools.close()

@@ -23,7 +23,7 @@ from typing import Any
 
 import pytest
 
-from tests.devtools import DevTools, find_chromium, page_errors
+from tests.devtools import DevTools, page_errors
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -153,18 +153,6 @@ def served(site: Path) -> Iterator[str]:
         server.shutdown()
         server.server_close()
         thread.join(timeout=10)
-
-
-@pytest.fixture(scope="module")
-def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DevTools]:
-    chromium = find_chromium()
-    if chromium is None:
-        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
-    tools = DevTools(chromium, tmp_path_factory.mktemp("chromium-profile"))
-    try:
-        yield tools
-    finally:
-        tools.close()
 
 
 PAGES = {

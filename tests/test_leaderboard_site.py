@@ -9,12 +9,11 @@ where chromium is not installed (``.ci/run`` installs it).
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-from tests.devtools import DevTools, find_chromium, page_errors
+from tests.devtools import DevTools, page_errors
 
 pytestmark = pytest.mark.integration
 
@@ -38,18 +37,6 @@ def test_site_is_small(site: Path) -> None:
     sizes = {p.name: p.stat().st_size for p in site.rglob("*") if p.is_file()}
     assert "index.html" in sizes
     assert sum(sizes.values()) <= MAX_SITE_BYTES, sizes
-
-
-@pytest.fixture(scope="module")
-def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DevTools]:
-    chromium = find_chromium()
-    if chromium is None:
-        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
-    tools = DevTools(chromium, tmp_path_factory.mktemp("chromium-profile"))
-    try:
-        yield tools
-    finally:
-        tools.close()
 
 
 def _open(browser: DevTools, session: str, page: Path) -> None:
