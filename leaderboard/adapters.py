@@ -31,7 +31,7 @@ class CallableAgent:
 
     Example:
         >>> agent = CallableAgent(spaces.Box(-1, 1, (5,)), spaces.Discrete(4),
-        ...     policy="examples.policies:push_right_and_measure")
+        ...     policy="leaderboard.examples.policies:push_right_and_measure")
         >>> agent.reset(seed=0)
         >>> agent.act([0.0] * 5)
         3

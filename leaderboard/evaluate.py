@@ -7,7 +7,7 @@ Examples::
     acnomdp-leaderboard reference
 
     # your agent, sandboxed, on one track (results under ./runs/leaderboard/)
-    acnomdp-leaderboard run --agent examples/lean_agent.py:LeanAgent --entry my-agent \\
+    acnomdp-leaderboard run --agent leaderboard/examples/lean_agent.py:LeanAgent --entry my-agent \\
         --track cartpole-paper
 
     # rebuild LEADERBOARD.md and the page (site/index.html) from result files

@@ -28,7 +28,7 @@ from tests.sandbox_marks import needs_sandbox
 ROOT = Path(__file__).resolve().parents[1]
 
 AGENTS = str(ROOT / "tests" / "leaderboard_agents.py")
-LEAN = str(ROOT / "examples" / "lean_agent.py")
+LEAN = str(ROOT / "leaderboard" / "examples" / "lean_agent.py")
 
 
 @pytest.fixture
@@ -380,7 +380,7 @@ def test_callable_adapter_scores_a_plain_function(track: Track, tmp_path: Path) 
     job = Job(
         "fn",
         "leaderboard.adapters:CallableAgent",
-        agent_kwargs={"policy": "examples.policies:lean_and_measure_every_other"},
+        agent_kwargs={"policy": "leaderboard.examples.policies:lean_and_measure_every_other"},
     )
     records = _episodes(run_job(job, track, tmp_path))
     assert [r["raster"] for r in records] == ["01" * 100] * 3

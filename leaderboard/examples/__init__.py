@@ -2,9 +2,8 @@
 
 ``leaderboard.examples.lean_agent:LeanAgent`` (a CartPole agent by hand that measures
 every N steps) and the plain-function policies of ``leaderboard.examples.policies`` for
-``leaderboard.adapters:CallableAgent``. They are the same code as the repository's
-``examples/`` files (``tests/test_examples.py`` checks it), importable from a wheel
-install, from any directory::
+``leaderboard.adapters:CallableAgent``, importable from a wheel install, from any
+directory::
 
     acnomdp-leaderboard run --agent leaderboard.examples.lean_agent:LeanAgent \\
         --entry lean-every-2 --track cartpole-paper --agent-kwargs '{"every": 2}'

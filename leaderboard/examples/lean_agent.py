@@ -1,13 +1,13 @@
 """A third-party agent, scored exactly like the reference baselines.
 
 It implements the plug-in protocol of ``leaderboard/protocol.py`` and needs nothing
-but numpy. The repository's ``examples/lean_agent.py`` is the same agent as a file of
-its own; this copy is installed with the package. Score it with::
+but numpy; it is installed with the package. Score it with::
 
     acnomdp-leaderboard run --agent leaderboard.examples.lean_agent:LeanAgent \\
         --entry lean-every-2 --track cartpole-paper --agent-kwargs '{"every": 2}'
 
-(results under ``./runs/leaderboard/``; the agent runs in the sandbox and sees only what
+(or, from a checkout, as a file: ``--agent leaderboard/examples/lean_agent.py:LeanAgent``;
+results under ``./runs/leaderboard/``; the agent runs in the sandbox and sees only what
 the AC-NOMDP gives it.)
 """
 

@@ -1,1 +1,0 @@
-"""Runnable examples of third-party agents for the leaderboard."""
