@@ -3,7 +3,8 @@
 * :mod:`~acnomdp_envs.rules.payment`: what an env step pays (cost model x reward mode),
   also as the shares the exact tabular solver uses;
 * :mod:`~acnomdp_envs.rules.stale`: what an unmeasured step shows;
-* :mod:`~acnomdp_envs.rules.measurement`: which env steps of a decision are measured.
+* :mod:`~acnomdp_envs.rules.measurement`: which env steps of a decision are measured;
+* :mod:`~acnomdp_envs.rules.sensors`: the measurement channels (price, noise, features).
 
 Every layer (single-env wrappers, vector, multi-agent, tabular solver) drives these
 objects; none restates a rule. The registries are the allowed values of the settings.
@@ -22,6 +23,14 @@ from acnomdp_envs.rules.payment import (
     RewardMode,
     payment_table,
 )
+from acnomdp_envs.rules.sensors import (
+    Confusion,
+    Exact,
+    Gaussian,
+    NoiseModel,
+    Sensor,
+    SensorSuite,
+)
 from acnomdp_envs.rules.stale import STALE_FILLS, StaleFill
 
 __all__ = [
@@ -29,10 +38,16 @@ __all__ = [
     "MEASUREMENT_RULES",
     "REWARD_MODES",
     "STALE_FILLS",
+    "Confusion",
     "CostModel",
+    "Exact",
+    "Gaussian",
     "MeasurementRule",
+    "NoiseModel",
     "PaymentRule",
     "RewardMode",
+    "Sensor",
+    "SensorSuite",
     "StaleFill",
     "payment_table",
 ]
