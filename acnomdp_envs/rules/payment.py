@@ -30,6 +30,7 @@ settings' validation, the docs' table and the tests read the registry.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -57,8 +58,8 @@ class CostModel:
         self.check(self.cost)
 
     @classmethod
-    def check(cls, cost: float) -> None:
-        """Raise ``ValueError`` naming ``cost`` if this model does not admit it."""
+    def check(cls, cost: float, name: str = "cost") -> None:
+        """Raise ``ValueError`` naming ``name`` if this model does not admit ``cost``."""
 
     @property
     def measured_intrinsic(self) -> float:
@@ -76,6 +77,17 @@ class CostModel:
 
     def intrinsic_total(self, measurements: int, unmeasured: int) -> float:
         """The intrinsic reward of an episode with these counts of env steps."""
+        raise NotImplementedError
+
+    @classmethod
+    def choice_intrinsic(cls, prices: Sequence[float]) -> tuple[float, ...]:
+        """With sensors: the intrinsic reward of an env step by its choice ``0..m``.
+
+        Choice 0 reads nothing; choice ``s`` reads with the sensor priced
+        ``prices[s - 1]``. Every model charges a reading by ``s`` exactly ``price_s``
+        relative to no reading; one sensor priced ``c`` gives ``(unmeasured_intrinsic,
+        measured_intrinsic)`` of ``cost = c``, bit for bit.
+        """
         raise NotImplementedError
 
     def intrinsic_batch(self, measured: BoolArray, active: BoolArray | None = None) -> FloatArray:
@@ -119,6 +131,20 @@ class Bonus(CostModel):
     def intrinsic_total(self, measurements: int, unmeasured: int) -> float:
         return self.cost * unmeasured
 
+    @classmethod
+    def choice_intrinsic(cls, prices: Sequence[float]) -> tuple[float, ...]:
+        """Relative to the dearest sensor ``P``: no reading pays ``P``, a reading by
+        ``s`` pays ``P - price_s``.
+
+        Example:
+            >>> Bonus.choice_intrinsic([0.5, 0.125])
+            (0.5, 0.0, 0.375)
+        """
+        for price in prices:
+            cls.check(price, "price")
+        top = max(prices)
+        return (top, *(top - p for p in prices))
+
 
 class Penalty(CostModel):
     """A measurement is charged: a measured step pays ``r_ext - c`` (``c >= 0``).
@@ -132,11 +158,11 @@ class Penalty(CostModel):
     summary = "a measured step is charged c (c >= 0)"
 
     @classmethod
-    def check(cls, cost: float) -> None:
+    def check(cls, cost: float, name: str = "cost") -> None:
         if cost < 0:
             raise ValueError(
-                f"cost must be >= 0 with cost_model='penalty' (a measured step pays "
-                f"r_ext - cost); got {cost!r}. Use cost_model='bonus' for a "
+                f"{name} must be >= 0 with cost_model='penalty' (a measured step pays "
+                f"r_ext - {name}); got {cost!r}. Use cost_model='bonus' for a "
                 f"negative intrinsic reward."
             )
 
@@ -150,6 +176,18 @@ class Penalty(CostModel):
 
     def intrinsic_total(self, measurements: int, unmeasured: int) -> float:
         return -self.cost * measurements
+
+    @classmethod
+    def choice_intrinsic(cls, prices: Sequence[float]) -> tuple[float, ...]:
+        """No reading pays 0, a reading by ``s`` pays ``-price_s``.
+
+        Example:
+            >>> Penalty.choice_intrinsic([0.5, 0.125])
+            (0.0, -0.5, -0.125)
+        """
+        for price in prices:
+            cls.check(price, "price")
+        return (0.0, *(-p for p in prices))
 
 
 # ------------------------------------------------------------------ reward modes
@@ -264,6 +302,20 @@ class PaymentRule:
         cost: The measurement cost ``c``.
         cost_model: A name in :data:`COST_MODELS`.
         reward_mode: A name in :data:`REWARD_MODES`.
+        prices: With sensors (:mod:`acnomdp_envs.rules.sensors`): each sensor's price,
+            for :meth:`pay_choice`; ``None`` is one sensor priced ``cost``.
+        reveals_reward: With sensors: per sensor, whether its reading counts as
+            measured for the reward mode (``None``: all do).
+
+    **With sensors** a step's choice is ``0`` (no reading) or ``s`` in ``1..m``. The
+    intrinsic part is :meth:`CostModel.choice_intrinsic`: ``penalty`` pays
+    ``-price_s`` for a reading by ``s`` and 0 for none; ``bonus`` pays, relative to the
+    dearest sensor's price ``P``, ``P - price_s`` for a reading by ``s`` and ``P`` for
+    none. In both models a reading by ``s`` costs exactly ``price_s`` against no
+    reading, and bonus = penalty + ``P`` on every step (today: + ``c``); one sensor
+    priced ``c`` pays today's amounts bit for bit. The extrinsic part is the table
+    above, the step counting as *measured* iff the chosen sensor
+    ``reveals_reward`` (:func:`sensor_payment_table`).
 
     Example:
         >>> rule = PaymentRule(1.1, "bonus", "defer")
@@ -274,11 +326,30 @@ class PaymentRule:
         (0.0, 2.0, 0.0, 0.0)
     """
 
-    def __init__(self, cost: float, cost_model: str, reward_mode: str) -> None:
+    def __init__(
+        self,
+        cost: float,
+        cost_model: str,
+        reward_mode: str,
+        prices: Sequence[float] | None = None,
+        reveals_reward: Sequence[bool] | None = None,
+    ) -> None:
         self.cost_model: CostModel = COST_MODELS[cost_model](cost)
         self.reward_mode: RewardMode = REWARD_MODES[reward_mode]()
         self.measured_intrinsic = self.cost_model.measured_intrinsic
         self.unmeasured_intrinsic = self.cost_model.unmeasured_intrinsic
+        prices = (self.cost_model.cost,) if prices is None else tuple(prices)
+        reveals = (True,) * len(prices) if reveals_reward is None else tuple(reveals_reward)
+        if len(reveals) != len(prices):
+            raise ValueError(
+                f"reveals_reward must have one entry per price ({len(prices)}); got {reveals!r}"
+            )
+        #: With sensors: the intrinsic reward of an env step by its choice ``0..m``.
+        self.choice_intrinsic: tuple[float, ...] = type(self.cost_model).choice_intrinsic(prices)
+        #: Per choice ``0..m``: whether the step counts as measured for the reward mode.
+        self.choice_reveals: tuple[bool, ...] = (False, *(bool(r) for r in reveals))
+        self._intrinsic_table = np.array(self.choice_intrinsic, np.float64)
+        self._reveals_table = np.array(self.choice_reveals, np.bool_)
 
     def pay(
         self, r_ext: float, measured: bool, done: bool, held: float
@@ -294,6 +365,63 @@ class PaymentRule:
             return self.unmeasured_intrinsic, r_ext + held, 0.0, 0.0
         extrinsic, held, withheld = self.reward_mode.unmeasured(r_ext, held)
         return self.unmeasured_intrinsic, extrinsic, held, withheld
+
+    def pay_choice(
+        self, r_ext: float, choice: int, done: bool, held: float
+    ) -> tuple[float, float, float, float]:
+        """With sensors, one env step by its choice ``0..m``: ``(intrinsic, extrinsic,
+        held afterwards, withheld)``.
+
+        The intrinsic part is :attr:`choice_intrinsic`; the extrinsic part is
+        :meth:`pay`'s, the step counting as measured iff the chosen sensor reveals the
+        reward (:attr:`choice_reveals`).
+
+        Example:
+            >>> prices, reveals = [0.5, 0.1], [True, False]
+            >>> rule = PaymentRule(0.0, "bonus", "defer", prices=prices, reveals_reward=reveals)
+            >>> rule.pay_choice(1.0, choice=2, done=False, held=0.0)  # cheap, reward hidden
+            (0.4, 0.0, 1.0, 0.0)
+            >>> rule.pay_choice(1.0, choice=1, done=False, held=1.0)  # dear: pays the held 1.0
+            (0.0, 2.0, 0.0, 0.0)
+        """
+        intrinsic = self.choice_intrinsic[choice]
+        if self.choice_reveals[choice]:
+            return intrinsic, r_ext + held if held else r_ext, 0.0, 0.0
+        if done:
+            return intrinsic, r_ext + held, 0.0, 0.0
+        extrinsic, held, withheld = self.reward_mode.unmeasured(r_ext, held)
+        return intrinsic, extrinsic, held, withheld
+
+    def pay_choice_batch(
+        self,
+        r_ext: FloatArray,
+        choice: npt.NDArray[Any],
+        done: BoolArray,
+        held: FloatArray,
+        active: BoolArray | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """With sensors, one env step of every sub-env by its choice: ``(intrinsic,
+        extrinsic, held afterwards)``, :meth:`pay_choice` row by row (rows not
+        ``active`` pay 0 and keep what they hold, as in :meth:`pay_batch`)."""
+        intrinsic: FloatArray = self._intrinsic_table[choice]
+        if active is not None:
+            intrinsic = np.where(active, intrinsic, 0.0)
+        extrinsic, held_after = self._extrinsic_batch(
+            r_ext, self._reveals_table[choice], done, held
+        )
+        return intrinsic, extrinsic, held_after
+
+    def _extrinsic_batch(
+        self, r_ext: FloatArray, measured: BoolArray, done: BoolArray, held: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """The extrinsic part of :meth:`pay_batch`: ``(extrinsic, held afterwards)``."""
+        pay_now = measured | done
+        if not self.reward_mode.holds:
+            now, _ = self.reward_mode.unmeasured_batch(r_ext, held)
+            return np.where(pay_now, r_ext, now), held
+        now, held_after = self.reward_mode.unmeasured_batch(r_ext, held)
+        extrinsic = np.where(pay_now, r_ext + held, now)
+        return extrinsic, np.where(pay_now, 0.0, held_after)
 
     def pay_batch(
         self,
@@ -311,13 +439,8 @@ class PaymentRule:
         log through :meth:`pay`.)
         """
         intrinsic = self.cost_model.intrinsic_batch(measured, active)
-        pay_now = measured | done
-        if not self.reward_mode.holds:
-            now, _ = self.reward_mode.unmeasured_batch(r_ext, held)
-            return intrinsic, np.where(pay_now, r_ext, now), held
-        now, held_after = self.reward_mode.unmeasured_batch(r_ext, held)
-        extrinsic = np.where(pay_now, r_ext + held, now)
-        return intrinsic, extrinsic, np.where(pay_now, 0.0, held_after)
+        extrinsic, held_after = self._extrinsic_batch(r_ext, measured, done, held)
+        return intrinsic, extrinsic, held_after
 
 
 def payment_table() -> list[tuple[str, str, str]]:
@@ -337,4 +460,46 @@ def payment_table() -> list[tuple[str, str, str]]:
         bonus = f"c + {paid}" if paid else "c"
         rows.append((f"unmeasured, ``{mode.name}``", bonus + held, (paid or "0") + held))
     rows.append(("unmeasured, and it ends the episode", "c + r_ext + deferred", "r_ext + deferred"))
+    return rows
+
+
+def sensor_payment_table() -> list[tuple[str, str, str]]:
+    """The payment table with sensors (step, bonus, penalty), from the registered rules.
+
+    ``P`` is the dearest sensor's price, ``p_s`` the chosen sensor's; "the mode's share"
+    is the reward mode's treatment of an unmeasured step (:func:`payment_table`). With
+    one sensor priced ``c``, ``P - p_s = 0`` and the table is :func:`payment_table`'s.
+
+    Example:
+        >>> sensor_payment_table()[0]
+        ('reading by s, s.reveals_reward', 'P - p_s + r_ext + deferred', 'r_ext + deferred - p_s')
+    """
+    rows = [
+        ("reading by s, s.reveals_reward", "P - p_s + r_ext + deferred", "r_ext + deferred - p_s")
+    ]
+    for mode in REWARD_MODES.values():
+        share = mode.paid_share
+        paid = "" if share == 0 else "r_ext" if share == 1 else f"{share} r_ext"
+        held = " (r_ext is held)" if mode.held_share else ""
+        rows.append(
+            (
+                f"no reading, ``{mode.name}``",
+                (f"P + {paid}" if paid else "P") + held,
+                (paid or "0") + held,
+            )
+        )
+        rows.append(
+            (
+                f"reading by s, not s.reveals_reward, ``{mode.name}``",
+                (f"P - p_s + {paid}" if paid else "P - p_s") + held,
+                (f"{paid} - p_s" if paid else "-p_s") + held,
+            )
+        )
+    rows.append(
+        (
+            "any step that ends the episode",
+            "(its intrinsic) + r_ext + deferred",
+            "(its intrinsic) + r_ext + deferred",
+        )
+    )
     return rows
