@@ -39,13 +39,13 @@ CONFUSION = Confusion(((0.6, 0.3, 0.1), (0.2, 0.8, 0.0), (0.0, 0.0, 1.0)))
     [
         (lambda: Sensor("", 0.1), "sensor name must be a non-empty string"),
         (lambda: Sensor("s", float("nan")), "sensor 's': price must be a finite"),
-        (lambda: Sensor("s", "0.1"), "sensor 's': price must be a finite"),
-        (lambda: Sensor("s", 0.1, noise="gauss"), "sensor 's': noise must be"),
+        (lambda: Sensor("s", "0.1"), "sensor 's': price must be a finite"),  # type: ignore[arg-type]
+        (lambda: Sensor("s", 0.1, noise="gauss"), "sensor 's': noise must be"),  # type: ignore[arg-type]
         (lambda: Sensor("s", 0.1, features=()), "sensor 's': features must be"),
         (lambda: Sensor("s", 0.1, features=(0, 0)), "sensor 's': features must be"),
         (lambda: Sensor("s", 0.1, features=(-1,)), "sensor 's': features must be"),
-        (lambda: Sensor("s", 0.1, features="01"), "sensor 's': features must be"),
-        (lambda: Sensor("s", 0.1, reveals_reward=1), "reveals_reward must be True or False"),
+        (lambda: Sensor("s", 0.1, features="01"), "sensor 's': features must be"),  # type: ignore[arg-type]
+        (lambda: Sensor("s", 0.1, reveals_reward=1), "reveals_reward must be True or False"),  # type: ignore[arg-type]
         (lambda: Gaussian(-0.5), "Gaussian std must be >= 0"),
         (lambda: Gaussian((0.1, -0.1)), "Gaussian std must be >= 0"),
         (lambda: Gaussian(float("inf")), "Gaussian std must be a finite"),

@@ -341,7 +341,7 @@ class Sensor:
     name: str
     price: float
     noise: NoiseModel = field(default_factory=Exact)
-    features: tuple[int, ...] | None = None
+    features: Sequence[int] | None = None  # stored as a tuple
     reveals_reward: bool = True
 
     def __post_init__(self) -> None:
