@@ -254,3 +254,111 @@ class RewardAccountant:
             ),
             sticky_repeats=self.sticky_repeats,
         )
+
+
+# ------------------------------------------------------------------ with sensors
+@dataclass(frozen=True)
+class SensorGroundTruth(EpisodeGroundTruth):
+    """The ground truth of an env with sensors: :class:`EpisodeGroundTruth` plus the
+    readings and the price paid per sensor.
+
+    ``measurements`` counts the env steps read by any sensor; ``step_measured`` marks
+    them.
+
+    Attributes:
+        sensor_names: The sensors, in choice order (sensor ``s`` is choice ``s``).
+        sensor_readings: Per sensor, the env steps it read.
+        sensor_price_paid: Per sensor, its readings times its price.
+        step_sensor: Per env step, the choice that read its state (0: none).
+    """
+
+    sensor_names: tuple[str, ...] = ()
+    sensor_readings: tuple[int, ...] = ()
+    sensor_price_paid: tuple[float, ...] = ()
+    step_sensor: tuple[int, ...] = ()
+
+
+class SensorAccountant(RewardAccountant):
+    """The :class:`RewardAccountant` of an env with sensors: each env step is paid by its
+    choice ``0..m`` (:meth:`~acnomdp_envs.rules.payment.PaymentRule.pay_choice`).
+
+    Args:
+        cost: The config's ``cost`` (unused by the payment: the prices replace it).
+        cost_model: ``"bonus"`` or ``"penalty"``.
+        reward_mode: ``"withhold"``, ``"defer"`` or ``"reveal"``.
+        names: The sensors' names.
+        prices: The sensors' prices.
+        reveals_reward: Per sensor, whether its reading counts as measured for the
+            reward mode.
+        one_step: As for :class:`RewardAccountant`.
+
+    Example:
+        >>> accountant = SensorAccountant(
+        ...     0.0, "penalty", "withhold", ("exact", "cheap"), (0.5, 0.125), (True, True)
+        ... )
+        >>> accountant.pay_choice(1.0, choice=2, done=False)  # (paid, intrinsic, extrinsic)
+        (0.875, -0.125, 1.0)
+        >>> truth = accountant.snapshot()
+        >>> truth.sensor_readings, truth.sensor_price_paid, truth.costed_return
+        ((0, 1), (0.0, 0.125), 0.875)
+    """
+
+    __slots__ = ("choice_counts", "names", "prices", "step_choice")
+
+    def __init__(
+        self,
+        cost: float,
+        cost_model: CostModel,
+        reward_mode: RewardMode,
+        names: tuple[str, ...],
+        prices: tuple[float, ...],
+        reveals_reward: tuple[bool, ...],
+        one_step: bool = True,
+    ) -> None:
+        self.names = tuple(names)
+        self.prices = tuple(prices)
+        super().__init__(cost, cost_model, reward_mode, one_step)
+        self.rule = PaymentRule(
+            self.cost, cost_model, reward_mode, prices=self.prices, reveals_reward=reveals_reward
+        )
+
+    def reset(self) -> None:
+        super().reset()
+        self.choice_counts = [0] * (len(self.prices) + 1)
+        self.step_choice: list[int] = []
+
+    def pay_choice(
+        self, r_ext: float, choice: int, done: bool, control: Any = None
+    ) -> tuple[float, float, float]:
+        """Account one env step read by ``choice`` (0: none); return ``(paid,
+        intrinsic_paid, extrinsic_paid)``."""
+        self.env_steps += 1
+        self.extrinsic_return += r_ext
+        if choice:
+            self.measurements += 1
+        self.choice_counts[choice] += 1
+        intrinsic, extrinsic, self.deferred, withheld = self.rule.pay_choice(
+            r_ext, choice, done, self.deferred
+        )
+        if withheld:
+            self.withheld += withheld
+        paid = intrinsic + extrinsic
+        self.step_log.append((choice > 0, r_ext, paid, control))
+        self.step_choice.append(choice)
+        return paid, intrinsic, extrinsic
+
+    def snapshot(self) -> SensorGroundTruth:
+        """The ground truth of the current episode, with the per-sensor counts."""
+        base = super().snapshot()
+        table = self.rule.choice_intrinsic
+        intrinsic = sum((n * table[c] for c, n in enumerate(self.choice_counts) if n), 0.0)
+        readings = tuple(self.choice_counts[1:])
+        fields = {**base.__dict__, "intrinsic_paid": intrinsic}
+        fields["costed_return"] = intrinsic + base.extrinsic_paid
+        return SensorGroundTruth(
+            **fields,
+            sensor_names=self.names,
+            sensor_readings=readings,
+            sensor_price_paid=tuple(n * p for n, p in zip(readings, self.prices, strict=True)),
+            step_sensor=tuple(self.step_choice),
+        )

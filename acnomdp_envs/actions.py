@@ -199,3 +199,145 @@ class MacroActionCodec(_Codec):
             x = (int(k) - 0.5) / self.max_repeat  # the centre of bin k
             return np.append(np.asarray(control), x).astype(self.space.dtype)
         return (control, int(k))
+
+
+# ------------------------------------------------------------------ with sensors
+class MeasureSensorCodec(MeasureActionCodec):
+    """With ``m`` sensors: measure-interface actions decode into ``(control, choice)``,
+    ``choice`` in ``0..m`` (0: no reading, ``s``: sensor ``s``).
+
+    * flat ``Discrete(n)`` control: ``Discrete(n * (m + 1))``, ``a = control + n * choice``
+      (``m = 1``: :class:`MeasureActionCodec`'s ``Discrete(2n)``);
+    * flat ``Box`` control ``(d,)``: ``Box`` ``(d + 1,)``, the last entry ``x`` in
+      ``[0, 1]``: ``choice`` = the count of ``j`` in ``1..m`` with ``x > j / (m + 1)``
+      (``m + 1`` equal bins; ``m = 1``: read when ``x > 0.5``, as today);
+    * tuple: ``Tuple(control_space, Discrete(m + 1))``.
+
+    Example:
+        >>> codec = MeasureSensorCodec(spaces.Discrete(2), "flat", sensors=2)
+        >>> codec.space, codec.decode(5), codec.encode(1, 2)
+        (Discrete(6), (1, 2), 5)
+    """
+
+    def __init__(
+        self, control_space: spaces.Space[Any], encoding: ActionEncoding, sensors: int
+    ) -> None:
+        _Codec.__init__(self, control_space, encoding)
+        self.m = int(sensors)
+        if self.flat_discrete:
+            self.space = spaces.Discrete(self._n * (self.m + 1))
+        elif self.flat_box:
+            self.space = self._box_with_extra_dim()
+        else:
+            self.space = spaces.Tuple((control_space, spaces.Discrete(self.m + 1)))
+        self._bins = np.arange(1, self.m + 1) / (self.m + 1)
+        self.decoded = self._decode_all()  # type: ignore[assignment]
+
+    def decode(self, action: Any) -> tuple[Any, int]:  # type: ignore[override]
+        """``(control, choice)`` for an encoded action; raises on an invalid one."""
+        if self.flat_discrete:
+            a = _as_int(action)
+            if a is None or not 0 <= a < int(self.space.n):  # type: ignore[attr-defined]
+                raise self.invalid(action)
+            choice, c = divmod(a, self._n)
+            return self._start + c, choice
+        if self.flat_box:
+            control, x = self._split_box(action)
+            return control, int((x > self._bins).sum())
+        control, choice = self._split_tuple(action)
+        return control, int(choice)
+
+    def encode(self, control: Any, measure: bool | int) -> Any:
+        """The encoded action for ``(control, choice)``."""
+        choice = int(measure)
+        if not 0 <= choice <= self.m:
+            raise ValueError(f"choice must be in 0..{self.m}; got {measure!r}")
+        if self.flat_discrete:
+            return int(control) - self._start + self._n * choice
+        if self.flat_box:
+            x = (choice + 0.5) / (self.m + 1)  # the centre of bin `choice`
+            return np.append(np.asarray(control), x).astype(self.space.dtype)
+        return (control, choice)
+
+
+class MacroSensorCodec(MacroActionCodec):
+    """With ``m`` sensors: macro-interface actions decode into ``(control, k, sensor)``,
+    ``sensor`` in ``1..m`` reading the decision's last state.
+
+    * flat ``Discrete(n)`` control: ``Discrete(n * K * m)``,
+      ``a = control + n * (k - 1) + n * K * (sensor - 1)`` (``m = 1``: today's);
+    * flat ``Box`` control ``(d,)``: ``Box`` ``(d + 2,)``: the entry ``d`` gives ``k`` as
+      today, the last entry ``y`` in ``[0, 1]`` gives ``sensor = min(m, 1 + floor(y * m))``;
+    * tuple: ``Tuple(control_space, Discrete(K, start=1), Discrete(m, start=1))``.
+
+    Example:
+        >>> codec = MacroSensorCodec(spaces.Discrete(2), "flat", max_repeat=3, sensors=2)
+        >>> codec.space, codec.decode(7), codec.encode(1, 1, 2)
+        (Discrete(12), (1, 1, 2), 7)
+    """
+
+    def __init__(
+        self,
+        control_space: spaces.Space[Any],
+        encoding: ActionEncoding,
+        max_repeat: int,
+        sensors: int,
+    ) -> None:
+        _Codec.__init__(self, control_space, encoding)
+        self.max_repeat = int(max_repeat)
+        self.m = int(sensors)
+        if self.flat_discrete:
+            self.space = spaces.Discrete(self._n * self.max_repeat * self.m)
+        elif self.flat_box:
+            box = self._box_with_extra_dim()
+            low = np.append(box.low, 0.0).astype(box.dtype)
+            high = np.append(box.high, 1.0).astype(box.dtype)
+            self.space = spaces.Box(low, high, dtype=box.dtype)  # type: ignore[arg-type]
+        else:
+            self.space = spaces.Tuple(
+                (
+                    control_space,
+                    spaces.Discrete(self.max_repeat, start=1),
+                    spaces.Discrete(self.m, start=1),
+                )
+            )
+        self.decoded = self._decode_all()  # type: ignore[assignment]
+
+    def decode(self, action: Any) -> tuple[Any, int, int]:  # type: ignore[override]
+        """``(control, k, sensor)`` for an encoded action; raises on an invalid one."""
+        if self.flat_discrete:
+            a = _as_int(action)
+            if a is None or not 0 <= a < int(self.space.n):  # type: ignore[attr-defined]
+                raise self.invalid(action)
+            rest, c = divmod(a, self._n)
+            s, k = divmod(rest, self.max_repeat)
+            return self._start + c, k + 1, s + 1
+        if self.flat_box:
+            arr = np.asarray(action)
+            if arr.shape != self.space.shape or not self.space.contains(
+                arr.astype(self.space.dtype)
+            ):
+                raise self.invalid(action)
+            x, y = float(arr[-2]), float(arr[-1])
+            k = min(self.max_repeat, 1 + int(x * self.max_repeat))
+            return arr[:-2].astype(self.control_space.dtype), k, min(self.m, 1 + int(y * self.m))
+        if not isinstance(action, (tuple, list)) or len(action) != 3:
+            raise self.invalid(action)
+        if not self.space.contains(tuple(action)):
+            raise self.invalid(action)
+        return action[0], int(action[1]), int(action[2])
+
+    def encode(self, control: Any, k: int, sensor: int = 1) -> Any:  # type: ignore[override]
+        """The encoded action for ``(control, k, sensor)``."""
+        if not 1 <= int(k) <= self.max_repeat:
+            raise ValueError(f"k must be in 1..{self.max_repeat}; got {k!r}")
+        if not 1 <= int(sensor) <= self.m:
+            raise ValueError(f"sensor must be in 1..{self.m}; got {sensor!r}")
+        if self.flat_discrete:
+            n, big_k = self._n, self.max_repeat
+            return int(control) - self._start + n * (int(k) - 1) + n * big_k * (int(sensor) - 1)
+        if self.flat_box:
+            x = (int(k) - 0.5) / self.max_repeat
+            y = (int(sensor) - 0.5) / self.m
+            return np.append(np.asarray(control), [x, y]).astype(self.space.dtype)
+        return (control, int(k), int(sensor))

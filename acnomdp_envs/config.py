@@ -17,6 +17,7 @@ import dataclasses
 import inspect
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, Literal, TypedDict, get_args
 
@@ -24,6 +25,7 @@ import numpy as np
 
 from acnomdp_envs.rules.payment import COST_MODELS as COST_MODEL_RULES
 from acnomdp_envs.rules.payment import REWARD_MODES as REWARD_MODE_RULES
+from acnomdp_envs.rules.sensors import Sensor, check_sensors
 from acnomdp_envs.rules.stale import STALE_FILLS as STALE_FILL_RULES
 
 if sys.version_info >= (3, 11):
@@ -131,6 +133,12 @@ class ACNOMDPConfig:
             the base env's RNG or the stale-fill RNG). The first env step of an episode
             has no previous control and always applies the chosen one. ``0`` (default)
             draws nothing: the env is exactly the one without the option.
+        sensors: The measurement channels (:mod:`acnomdp_envs.rules.sensors`): a list
+            of one or more :class:`~acnomdp_envs.rules.sensors.Sensor`, each with its
+            price, noise and features; the measure choice becomes ``0`` (none) or a
+            sensor ``1..m``, and the sensors' prices replace ``cost``. ``None``
+            (default) is one exact sensor of every feature priced ``cost``: exactly
+            the env without the option. See ``docs/sensors.md``.
 
     Example:
         >>> cfg = ACNOMDPConfig(cost=1.1)
@@ -153,6 +161,7 @@ class ACNOMDPConfig:
     max_repeat: int = 3
     time_limit: int | None = None
     sticky_actions: float = 0.0
+    sensors: Sequence[Sensor] | None = None  # stored as a tuple
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cost", _check_real("cost", self.cost))
@@ -187,6 +196,14 @@ class ACNOMDPConfig:
                 f"time_limit must be None or an integer >= 1 (env steps); got {self.time_limit!r}"
             )
         object.__setattr__(self, "sticky_actions", check_probability(self.sticky_actions))
+        if self.sensors is not None:
+            sensors = check_sensors(self.sensors)
+            for sensor in sensors:
+                try:
+                    COST_MODEL_RULES[self.cost_model].check(sensor.price, "price")
+                except ValueError as e:
+                    raise ValueError(f"sensor {sensor.name!r}: {e}") from None
+            object.__setattr__(self, "sensors", sensors)
 
     def with_interface_defaults(self, interface: Interface) -> ACNOMDPConfig:
         """Return a copy with ``obs_flag`` resolved for ``interface``.
@@ -201,10 +218,11 @@ class ACNOMDPConfig:
         if self.obs_flag is not None:
             return self
         flag = interface == "measure" and self.obs_mode == "array"
-        return ACNOMDPConfig(**{**asdict(self), "obs_flag": flag})
+        return dataclasses.replace(self, obs_flag=flag)
 
     def as_kwargs(self) -> dict[str, Any]:
-        """The configuration as plain keyword arguments (JSON-serialisable)."""
+        """The configuration as plain keyword arguments (JSON-serialisable; sensors as
+        dicts of their fields)."""
         return asdict(self)
 
 
@@ -226,6 +244,7 @@ class ACNOMDPSettings(TypedDict, total=False):
     max_repeat: int
     time_limit: int | None
     sticky_actions: float
+    sensors: Sequence[Sensor] | None
 
 
 #: Every setting but ``cost``, with its default, in the dataclass's order.

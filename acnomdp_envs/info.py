@@ -16,6 +16,9 @@ key                        value
 ``base_info``              the base env's info, for measured states only
 ``step_rewards``           macro interface: the reward paid per env step of the decision
 ``repeat``                 macro interface: the decision's ``k``
+``sensor``                 with sensors: the name of the sensor that read the decision's
+                           last state, ``None`` for none (not with one sensor of every
+                           feature, whose layout is the env's without sensors)
 =========================  ================================================================
 
 A reset has only :data:`RESET_KEYS`. Nothing of the ground truth is in an info.
@@ -46,6 +49,7 @@ EPISODE_ENV_STEPS = "episode_env_steps"
 BASE_INFO = "base_info"
 STEP_REWARDS = "step_rewards"
 REPEAT = "repeat"
+SENSOR = "sensor"
 
 #: The running counts of the episode, in every info.
 COUNT_KEYS: tuple[str, ...] = (EPISODE_MEASUREMENTS, EPISODE_DECISIONS, EPISODE_ENV_STEPS)

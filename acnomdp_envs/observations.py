@@ -27,8 +27,9 @@ def flag_on_value(space: spaces.Box) -> int:
     return 255 if space.dtype == np.uint8 and len(space.shape) >= 2 else 1
 
 
-def flagged_space(space: spaces.Space[Any]) -> spaces.Box:
-    """The observation space of ``space`` with a freshness flag appended.
+def flagged_space(space: spaces.Space[Any], width: int = 1) -> spaces.Box:
+    """The observation space of ``space`` with a freshness flag appended (``width``
+    flags with sensors: one per sensor).
 
     Vectors ``(d,)`` become ``(d + 1,)``; images ``(H, W[, C])`` get one extra column
     ``(H, W + 1[, C])``. The flag's bounds are ``[0, on]`` with ``on`` from
@@ -48,7 +49,7 @@ def flagged_space(space: spaces.Space[Any]) -> spaces.Box:
     on = flag_on_value(space)
     axis = 0 if len(space.shape) == 1 else 1
     column_shape = list(space.shape)
-    column_shape[axis] = 1
+    column_shape[axis] = width
     low = np.concatenate([space.low, np.zeros(column_shape, space.dtype)], axis=axis)
     high = np.concatenate([space.high, np.full(column_shape, on, space.dtype)], axis=axis)
     return spaces.Box(low=low, high=high, dtype=space.dtype)  # type: ignore[arg-type]

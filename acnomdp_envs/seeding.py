@@ -26,6 +26,9 @@ STICKY_SALT = 0x571C
 #: Sticky draws taken from the generator at a time (a block of B uniforms equals B
 #: consecutive single draws, so the block size does not change the stream).
 STICKY_BLOCK = 64
+#: Salt of the sensors' noise streams (one per sensor; with the agent's index in the
+#: multi-agent wrappers): adding a sensor changes no other sensor's draws.
+SENSOR_SALT = 0x5E_4502
 #: Salt of each agent's fill stream in the multi-agent wrappers (with the agent's index).
 AGENT_SALT = 0xAC0E_3A
 
@@ -38,6 +41,18 @@ def fill_rng(seed: int) -> np.random.Generator:
 def sticky_rng(seed: int) -> np.random.Generator:
     """The sticky-actions generator of a single env reset with ``seed``."""
     return np.random.default_rng([seed, STICKY_SALT])
+
+
+def sensor_rngs(seed: int, m: int, *agent: int) -> list[np.random.Generator]:
+    """The noise generators of ``m`` sensors of an env reset with ``seed`` (``agent``:
+    the agent's index in a multi-agent env).
+
+    Example:
+        >>> a, b = sensor_rngs(0, 2)
+        >>> float(b.random()) == float(np.random.default_rng([0, SENSOR_SALT, 1]).random())
+        True
+    """
+    return [np.random.default_rng([seed, SENSOR_SALT, *agent, j]) for j in range(m)]
 
 
 def agent_rng(seed: int, index: int) -> np.random.Generator:

@@ -18,8 +18,9 @@ draws from the same generator):
 * :class:`Gaussian`: the true observation plus Gaussian noise, one standard deviation
   for every feature or one per feature, rounded for integer spaces and clipped into the
   space (``Box`` observations);
-* :class:`Confusion`: for a ``Discrete`` observation, the reading is drawn from row
-  ``true`` of a row-stochastic matrix (``matrix[true][read]`` = P(read | true)); its
+* :class:`Confusion`: for a ``Discrete`` observation (or a one-hot state, as the
+  tabular envs show it), the reading is drawn from row ``true`` of a row-stochastic
+  matrix (``matrix[true][read]`` = P(read | true)); its
   matrix form (:meth:`NoiseModel.likelihood`) is what a Bayesian belief update uses.
 
 **When a step counts as measured.** A step whose action chose sensor ``s`` is a reading
@@ -218,7 +219,8 @@ class Gaussian(NoiseModel):
 
 @dataclass(frozen=True)
 class Confusion(NoiseModel):
-    """For a ``Discrete(n)`` observation: the reading is drawn from a confusion matrix.
+    """For a ``Discrete(n)`` observation, or a one-hot state (a 1-D ``Box`` of ``n``
+    entries, the tabular envs'): the reading is drawn from a confusion matrix.
 
     Args:
         matrix: ``n x n``, row-stochastic: ``matrix[true][read]`` is the probability of
@@ -267,15 +269,20 @@ class Confusion(NoiseModel):
         object.__setattr__(self, "_cdf", np.cumsum(np.array(values), axis=1))
 
     def check(self, space: spaces.Space[Any], sensor: str) -> None:
-        if not isinstance(space, spaces.Discrete):
+        size = len(self.matrix)
+        if isinstance(space, spaces.Discrete):
+            n = int(space.n)
+        elif isinstance(space, spaces.Box) and len(space.shape) == 1:
+            n = int(space.shape[0])  # a one-hot state (the tabular envs)
+        else:
             raise ValueError(
-                f"sensor {sensor!r}: Confusion noise needs a Discrete observation space; "
-                f"got {space}. Use Gaussian(...) for a Box observation, or Exact()."
+                f"sensor {sensor!r}: Confusion noise needs a Discrete or a one-hot (1-D "
+                f"Box) observation space; got {space}. Use Gaussian(...) or Exact()."
             )
-        if int(space.n) != len(self.matrix):
+        if n != size:
             raise ValueError(
-                f"sensor {sensor!r}: the Confusion matrix is {len(self.matrix)}x"
-                f"{len(self.matrix)}, but the observation space is {space} (n = {space.n})"
+                f"sensor {sensor!r}: the Confusion matrix is {size}x{size}, but the "
+                f"observation space {space} has {n} states"
             )
 
     def _pick(self, true_index: Any, u: Any) -> Any:
@@ -285,6 +292,11 @@ class Confusion(NoiseModel):
         return np.minimum(picked, len(self.matrix) - 1)
 
     def read(self, true_obs: Any, rng: np.random.Generator, space: spaces.Space[Any]) -> Any:
+        if isinstance(space, spaces.Box):  # one-hot: the state is the hot entry
+            picked = int(self._pick(int(np.argmax(true_obs)), rng.random()))
+            out = np.zeros(space.shape, space.dtype)
+            out[picked] = 1
+            return out
         assert isinstance(space, spaces.Discrete)
         start = int(space.start)
         return np.int64(start + int(self._pick(int(true_obs) - start, rng.random())))
@@ -295,9 +307,14 @@ class Confusion(NoiseModel):
         rngs: Sequence[np.random.Generator],
         space: spaces.Space[Any],
     ) -> npt.NDArray[Any]:
+        u = np.array([rng.random() for rng in rngs], np.float64)
+        if isinstance(space, spaces.Box):
+            picked = self._pick(np.argmax(true_obs, axis=1), u)
+            out: npt.NDArray[Any] = np.zeros(true_obs.shape, space.dtype)
+            out[np.arange(len(out)), picked] = 1
+            return out
         assert isinstance(space, spaces.Discrete)
         start = int(space.start)
-        u = np.array([rng.random() for rng in rngs], np.float64)
         picked = self._pick(np.asarray(true_obs, np.int64) - start, u)
         result: npt.NDArray[Any] = (picked + start).astype(np.int64)
         return result
