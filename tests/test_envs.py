@@ -20,7 +20,7 @@ from gymnasium.utils.env_checker import check_env
 
 import acnomdp_envs
 from acnomdp_envs.defaults import TASKS
-from tests.utils import ALL_IDS, CLASSIC_IDS, INTERFACES, assert_same, task_of
+from tests.utils import ALL_IDS, CLASSIC_IDS, INTERFACES, assert_same, task_of, two_sensors
 
 FULL_CHECK_IDS = [*CLASSIC_IDS, "ACNOMDP-Pong-v0", "ACNOMDP-Breakout-v0"]
 OTHER_ATARI_IDS = [i for i in ALL_IDS if i not in FULL_CHECK_IDS]
@@ -135,6 +135,24 @@ def test_pickle_round_trip(env_id: str, interface: str) -> None:
     clone = pickle.loads(pickle.dumps(env))
     assert clone.action_space == env.action_space
     assert clone.observation_space == env.observation_space
+    assert_same(_rollout(clone, 5, 30), _rollout(env, 5, 30))
+
+
+@pytest.mark.parametrize("interface", INTERFACES)
+@pytest.mark.parametrize("env_id", FULL_CHECK_IDS)
+def test_two_sensors_check_replay_and_pickle(env_id: str, interface: str) -> None:
+    """With two sensors (exact; cheap, noisy, part of the observation): check_env adds no
+    warning the raw env does not get, seeded rollouts repeat, a pickled copy replays."""
+    sensors = two_sensors(env_id)
+    env = gym.make(env_id, interface=interface, sensors=sensors, stale="random")
+    wrapped = _checker_warnings(env)
+    raw = _checker_warnings(gym.make(task_of(env_id).base_id))
+    assert wrapped <= raw, wrapped - raw
+    again = gym.make(env_id, interface=interface, sensors=sensors, stale="random")
+    assert_same(_rollout(env, 3, 40), _rollout(again, 3, 40))
+    env.reset(seed=1)
+    clone = pickle.loads(pickle.dumps(env))
+    assert clone.action_space == env.action_space
     assert_same(_rollout(clone, 5, 30), _rollout(env, 5, 30))
 
 

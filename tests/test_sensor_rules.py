@@ -30,6 +30,7 @@ from tests.utils import COST_MODELS, REWARD_MODES, property_settings
 BOX = spaces.Box(-1.0, 1.0, (4,))
 INT_BOX = spaces.Box(0, 9, (3,), np.int64)
 DISCRETE = spaces.Discrete(3, start=2)
+ONE_HOT = spaces.Box(0.0, 1.0, (3,), np.float32)
 CONFUSION = Confusion(((0.6, 0.3, 0.1), (0.2, 0.8, 0.0), (0.0, 0.0, 1.0)))
 
 
@@ -61,7 +62,11 @@ CONFUSION = Confusion(((0.6, 0.3, 0.1), (0.2, 0.8, 0.0), (0.0, 0.0, 1.0)))
             "sensor 's': feature 4 is not a feature of",
         ),
         (lambda: SensorSuite([Sensor("s", 0.1, Gaussian(0.1))], DISCRETE), "needs a Box"),
-        (lambda: SensorSuite([Sensor("s", 0.1, CONFUSION)], BOX), "needs a Discrete"),
+        (lambda: SensorSuite([Sensor("s", 0.1, CONFUSION)], BOX), "Confusion matrix is 3x3"),
+        (
+            lambda: SensorSuite([Sensor("s", 0.1, CONFUSION)], spaces.Box(0, 1, (3, 3))),
+            "needs a Discrete or a one-hot",
+        ),
         (
             lambda: SensorSuite([Sensor("s", 0.1, Gaussian((0.1, 0.2)))], BOX),
             "Gaussian std has 2 entries, but the observation has 4 features",
@@ -106,6 +111,7 @@ NOISES: list[tuple[NoiseModel, spaces.Space[Any]]] = [
     (Gaussian((0.0, 0.5, 2.0, 0.1)), BOX),
     (Gaussian(1.5), INT_BOX),
     (CONFUSION, DISCRETE),
+    (CONFUSION, ONE_HOT),
     (Exact(), DISCRETE),
 ]
 

@@ -119,3 +119,35 @@ def assert_same(
         x, y = np.asarray(a), np.asarray(b)
         assert x.shape == y.shape and x.dtype == y.dtype, (path, x.shape, y.shape, x.dtype, y.dtype)
         assert np.array_equal(x, y, equal_nan=equal_nan and x.dtype.kind in "fc"), path
+
+
+def two_sensors(env_id: str) -> list[Any]:
+    """A two-sensor setting that fits ``env_id``: an exact sensor at the id's cost and a
+    cheap noisy one (a quarter of it) that reveals part of the observation.
+
+    Vectors: Gaussian noise (5% of each finite range) on the even features; one-hot
+    tabular states: a confusion matrix that mixes each state with the next; images:
+    Gaussian noise on the whole frame.
+
+    Example:
+        >>> [s.name for s in two_sensors("ACNOMDP-CartPole-v0")]
+        ['exact', 'cheap']
+    """
+    from acnomdp_envs.rules.sensors import Confusion, Gaussian, Sensor
+    from acnomdp_envs.tabular.tasks import TabularTask
+
+    env = gym.make(env_id)
+    space = env.unwrapped.observation_space
+    cost = float(env.get_wrapper_attr("config").cost)
+    env.close()
+    exact = Sensor("exact", cost)
+    if isinstance(task_of(env_id), TabularTask):
+        n = int(space.shape[0])
+        matrix = 0.8 * np.eye(n) + 0.2 * np.roll(np.eye(n), 1, axis=1)
+        return [exact, Sensor("cheap", cost / 4, Confusion(matrix))]
+    if len(space.shape) > 1:  # an image: one feature
+        return [exact, Sensor("cheap", cost / 4, Gaussian(8.0))]
+    span = np.where(np.isfinite(space.high - space.low), space.high - space.low, 2.0)
+    std = tuple(float(0.05 * s) for s in span)
+    even = tuple(range(0, space.shape[0], 2))
+    return [exact, Sensor("cheap", cost / 4, Gaussian(std), features=even)]

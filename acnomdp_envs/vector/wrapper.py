@@ -121,6 +121,12 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         super().__init__(env)
         self.config = ACNOMDPConfig(cost=cost, **settings).with_interface_defaults(interface)
         cfg = self.config
+        if cfg.sensors is not None:
+            raise ValueError(
+                "sensors= has no batched form in the AC-NOMDP vector layer yet; use "
+                "gym.make_vec(..., vectorization_mode='sync') (sub-env i plays exactly "
+                "like a single env reset with seed + i)"
+            )
         self.interface: Interface = interface
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         if AutoresetMode(mode) != AutoresetMode.NEXT_STEP:

@@ -1,0 +1,353 @@
+"""Sensors in the wrappers, the multi-agent layer and ``make_vec``: the env side.
+
+The rules alone are tested in ``tests/test_sensor_rules.py``; every id's checker,
+determinism and pickling with two sensors in ``tests/test_envs.py``.
+"""
+
+from __future__ import annotations
+
+import copy
+import pickle
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+from hypothesis import given
+from hypothesis import strategies as st
+
+from acnomdp_envs import MacroWrapper, MeasureWrapper
+from acnomdp_envs.accounting import SensorGroundTruth
+from acnomdp_envs.actions import (
+    MacroActionCodec,
+    MacroSensorCodec,
+    MeasureActionCodec,
+    MeasureSensorCodec,
+)
+from acnomdp_envs.rules.sensors import Confusion, Gaussian, Sensor
+from tests.utils import (
+    CLASSIC_IDS,
+    COST_MODELS,
+    INTERFACES,
+    REWARD_MODES,
+    STALE_FILLS,
+    assert_same,
+    property_settings,
+    task_of,
+    two_sensors,
+)
+
+
+def _rollout(env: gym.Env[Any, Any], seed: int, steps: int) -> list[Any]:
+    env.action_space.seed(seed)
+    out: list[Any] = [env.reset(seed=seed)]
+    for _ in range(steps):
+        step = env.step(env.action_space.sample())
+        out.append(step)
+        if step[2] or step[3]:
+            out.append(env.get_wrapper_attr("ground_truth"))
+            out.append(env.reset())
+    out.append(env.get_wrapper_attr("ground_truth"))
+    return out
+
+
+class Secret(gym.Env[np.ndarray, int]):
+    """Observation ``[t, secret * t, -t]``; reward ``rewards[t]``; ends after the rewards.
+
+    Two copies with different ``secret`` differ only in feature 1 of each state after
+    the reset's.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+
+    def __init__(self, rewards: list[float], secret: float = 0.0) -> None:
+        self.rewards = rewards
+        self.secret = secret
+        self.observation_space = spaces.Box(-1e6, 1e6, (3,), np.float64)
+        self.action_space = spaces.Discrete(2)
+        self.t = 0
+
+    def _obs(self) -> np.ndarray:
+        return np.array([self.t, self.secret * self.t, -self.t], np.float64)
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> Any:
+        super().reset(seed=seed)
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action: int) -> Any:
+        r = self.rewards[self.t]
+        self.t += 1
+        return self._obs(), r, self.t >= len(self.rewards), False, {"secret": self.secret}
+
+
+SENSORS = [
+    Sensor("exact", 0.5),
+    Sensor("pos", 0.125, Gaussian(0.25), features=(0, 2)),
+    Sensor("blind", 0.0625, features=(0,), reveals_reward=False),
+]
+
+
+# ---------------------------------------------------------------- bit-identity
+@pytest.mark.parametrize("interface", INTERFACES)
+@pytest.mark.parametrize("env_id", CLASSIC_IDS)
+def test_sensors_omitted_is_one_exact_sensor_at_the_ids_cost_bit_for_bit(
+    env_id: str, interface: str
+) -> None:
+    plain = gym.make(env_id, interface=interface, stale="random")
+    cost = plain.get_wrapper_attr("config").cost
+    sensed = gym.make(
+        env_id, interface=interface, stale="random", cost=123.0, sensors=[Sensor("s", cost)]
+    )
+    assert plain.observation_space == sensed.observation_space
+    assert plain.action_space == sensed.action_space
+    a, b = _rollout(plain, 4, 80), _rollout(sensed, 4, 80)
+    assert_same(a, b, same_types=True)
+    assert [list(x[-1]) for x in a if isinstance(x, tuple) and len(x) == 5] == [
+        list(x[-1]) for x in b if isinstance(x, tuple) and len(x) == 5
+    ]  # info key order
+
+
+@pytest.mark.parametrize("wrapper", [MeasureWrapper, MacroWrapper])
+def test_one_sensor_codecs_are_todays(wrapper: type[Any]) -> None:
+    """m = 1: the sensor codecs' spaces and decodings are the plain codecs'."""
+    for control in (spaces.Discrete(3, start=1), spaces.Box(-1.0, 1.0, (2,))):
+        for encoding in ("flat", "tuple"):
+            if wrapper is MeasureWrapper:
+                old: Any = MeasureActionCodec(control, encoding)  # type: ignore[arg-type]
+                new: Any = MeasureSensorCodec(control, encoding, 1)  # type: ignore[arg-type]
+            else:
+                old = MacroActionCodec(control, encoding, 3)  # type: ignore[arg-type]
+                new = MacroSensorCodec(control, encoding, 3, 1)  # type: ignore[arg-type]
+            if wrapper is MacroWrapper and isinstance(control, spaces.Box):
+                continue  # Box macro with m = 1 goes through the plain codec (no 2nd dim)
+            if encoding == "tuple" and wrapper is MacroWrapper:
+                continue  # m >= 2 only: the plain layout keeps the 2-tuple
+            assert old.space == new.space
+            old.space.seed(0)
+            for _ in range(50):
+                action = old.space.sample()
+                got, want = new.decode(action), old.decode(action)
+                assert_same(got[0], want[0])
+                assert int(got[1]) == int(want[1])
+
+
+def test_flat_discrete_sensor_encoding_is_control_plus_n_times_choice() -> None:
+    codec = MeasureSensorCodec(spaces.Discrete(3), "flat", 2)
+    assert codec.space == spaces.Discrete(9)
+    assert [codec.decode(a) for a in range(9)] == [(c, s) for s in range(3) for c in range(3)]
+    macro = MacroSensorCodec(spaces.Discrete(2), "flat", 3, 2)
+    assert [
+        macro.decode(macro.encode(c, k, s)) for s in (1, 2) for k in (1, 2, 3) for c in (0, 1)
+    ] == [(c, k, s) for s in (1, 2) for k in (1, 2, 3) for c in (0, 1)]
+    box = MeasureSensorCodec(spaces.Box(-1.0, 1.0, (1,)), "flat", 2)
+    assert [
+        box.decode(np.array([0.0, x], np.float32))[1] for x in (0.0, 0.33, 0.34, 0.67, 1.0)
+    ] == [0, 0, 1, 2, 2]
+
+
+# ---------------------------------------------------------------- what is shown
+@pytest.mark.parametrize("stale", STALE_FILLS)
+@pytest.mark.parametrize("obs_mode", ["array", "dict"])
+def test_a_feature_no_chosen_sensor_reveals_never_leaks(stale: str, obs_mode: str) -> None:
+    """Two base envs that differ only in feature 1 look identical to an agent that only
+    reads with sensors that do not reveal it (rewards, infos, observations)."""
+    outs = []
+    for secret in (1.0, 77.0):
+        env = MeasureWrapper(
+            Secret([1.0] * 30, secret), cost=0.0, sensors=SENSORS, stale=stale, obs_mode=obs_mode
+        )
+        out: list[Any] = [env.reset(seed=3)]
+        for t in range(29):
+            out.append(env.step(2 * (0, 2, 3)[t % 3] + t % 2))  # none, pos, blind
+        outs.append(out)
+    assert_same(outs[0], outs[1])
+
+
+def test_features_show_their_latest_reading_its_age_and_sensor() -> None:
+    env = MeasureWrapper(Secret([0.0] * 10, 5.0), cost=0.0, sensors=SENSORS, obs_mode="dict")
+    obs, _ = env.reset(seed=0)
+    assert obs["feature_sensor"].tolist() == [0, 0, 0] and obs["measured"] == 1
+    obs, *_ = env.step(2 * 2)  # "pos": features 0 and 2, noisy
+    noisy = obs["observation"].copy()
+    assert obs["feature_age"].tolist() == [0, 1, 0] and obs["feature_sensor"].tolist() == [2, 0, 2]
+    assert noisy[1] == 0.0 and noisy[0] != 1.0  # feature 1 is the reset's reading
+    obs, *_ = env.step(0)  # no reading: the noisy reading stays, never cleaned
+    assert obs["observation"].tolist() == noisy.tolist() and obs["sensor"] == 0
+    assert obs["feature_age"].tolist() == [1, 2, 1] and obs["steps_since_measurement"] == [1]
+    obs, _, _, _, info = env.step(2 * 1)  # "exact": every feature, exact
+    assert obs["observation"].tolist() == [3.0, 15.0, -3.0] and info["sensor"] == "exact"
+    assert info["base_info"] == {"secret": 5.0}
+
+
+def test_array_mode_has_one_freshness_flag_per_sensor() -> None:
+    env = MeasureWrapper(Secret([0.0] * 10), cost=0.0, sensors=SENSORS)
+    assert env.observation_space.shape == (6,)
+    obs, _ = env.reset(seed=0)
+    assert obs[3:].tolist() == [1, 1, 1]  # the reset: free and exact
+    assert env.step(2 * 3)[0][3:].tolist() == [0, 0, 1]
+    assert env.step(0)[0][3:].tolist() == [0, 0, 0]
+    *_, info = env.step(2 * 2)
+    assert info["base_info"] == {} and info["sensor"] == "pos"  # noisy: no base info
+
+
+def test_noise_comes_from_the_sensors_own_streams_seeded_by_reset() -> None:
+    def readings(seed: int, stale: str) -> list[Any]:
+        env = MeasureWrapper(Secret([0.0] * 10), cost=0.0, sensors=SENSORS, stale=stale)
+        env.reset(seed=seed)
+        return [env.step(2 * 2)[0][:3].tolist() for _ in range(5)]
+
+    assert readings(1, "last") == readings(1, "last")
+    assert readings(1, "last") != readings(2, "last")
+    revealed = [[r[0], r[2]] for r in readings(1, "last")]
+    assert revealed == [[r[0], r[2]] for r in readings(1, "noisy")]  # the fill's own stream
+
+
+# ---------------------------------------------------------------- the payment
+STEPS = st.lists(
+    st.tuples(st.integers(0, 3), st.floats(-5, 5, allow_nan=False)), min_size=1, max_size=25
+)
+
+
+def _reference(model: str, mode: str, choices: list[int], rewards: list[float]) -> list[float]:
+    """The payment of each step, from the table written out independently."""
+    prices = [s.price for s in SENSORS]
+    top, held, paid = max(prices), 0.0, []
+    for t, (s, r) in enumerate(zip(choices, rewards, strict=True)):
+        intrinsic = (top if model == "bonus" else 0.0) - (prices[s - 1] if s else 0.0)
+        done = t == len(rewards) - 1
+        if (s and SENSORS[s - 1].reveals_reward) or done:
+            extrinsic, held = r + held, 0.0
+        elif mode == "defer":
+            extrinsic, held = 0.0, held + r
+        else:
+            extrinsic = r if mode == "reveal" else 0.0
+        paid.append(intrinsic + extrinsic)
+    return paid
+
+
+@pytest.mark.parametrize("model", COST_MODELS)
+@pytest.mark.parametrize("mode", REWARD_MODES)
+@property_settings(40)
+@given(steps=STEPS)
+def test_every_step_pays_the_sensor_table_and_the_truth_adds_up(
+    model: str, mode: str, steps: list[tuple[int, float]]
+) -> None:
+    choices, rewards = [s for s, _ in steps], [r for _, r in steps]
+    env = MeasureWrapper(
+        Secret(rewards), cost=0.0, cost_model=model, reward_mode=mode, sensors=SENSORS
+    )
+    env.reset(seed=0)
+    paid = [env.step(1 + 2 * s)[1] for s in choices]
+    assert paid == pytest.approx(_reference(model, mode, choices, rewards), abs=1e-9)
+    truth = env.ground_truth
+    assert isinstance(truth, SensorGroundTruth)
+    assert truth.costed_return == pytest.approx(sum(paid), abs=1e-9)
+    assert truth.sensor_readings == tuple(choices.count(s) for s in (1, 2, 3))
+    assert truth.sensor_price_paid == pytest.approx(
+        [choices.count(s) * SENSORS[s - 1].price for s in (1, 2, 3)]
+    )
+    assert truth.measurements == sum(1 for s in choices if s) and truth.step_sensor == tuple(
+        choices
+    )
+
+
+@pytest.mark.parametrize("mode", REWARD_MODES)
+def test_a_macro_decision_reads_its_last_state_with_its_sensor(mode: str) -> None:
+    env = MacroWrapper(
+        Secret([1.0] * 9),
+        cost=0.0,
+        cost_model="penalty",
+        reward_mode=mode,
+        sensors=SENSORS,
+        max_repeat=3,
+    )
+    env.reset(seed=0)
+    codec = env.get_wrapper_attr("_codec")
+    *_, info = env.step(codec.encode(0, 3, 3))  # k = 3, the last state read by "blind"
+    assert info["sensor"] == "blind" and info["env_steps"] == 3
+    assert info["step_rewards"][2] == pytest.approx(-0.0625 + (1.0 if mode == "reveal" else 0.0))
+    # "blind" hides the reward: the mode decides, as for an unread step
+    *_, info = env.step(codec.encode(0, 2, 1))
+    assert info["step_rewards"][1] == pytest.approx(-0.5 + 1.0 + (4.0 if mode == "defer" else 0))
+    assert env.ground_truth.sensor_readings == (1, 0, 1)
+
+
+# ---------------------------------------------------------------- named errors
+@pytest.mark.parametrize(
+    ("sensors", "extra", "match"),
+    [
+        ([], {}, r"m >= 1"),
+        ([Sensor("a", 0.1), Sensor("a", 0.2)], {}, "distinct names"),
+        ([Sensor("a", 0.1, features=(9,))], {}, "feature 9 is not a feature"),
+        ([Sensor("a", 0.1, Confusion(((1.0,),)))], {}, "Confusion matrix is 1x1"),
+        ([Sensor("a", -0.1)], {"cost_model": "penalty"}, "sensor 'a': price must be >= 0"),
+        (Sensor("a", 0.1), {}, "list of Sensor objects"),
+    ],
+)
+def test_gym_make_names_the_bad_sensor_setting(sensors: Any, extra: Any, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        gym.make("ACNOMDP-CartPole-v0", sensors=sensors, **extra)
+
+
+def test_make_vec_batched_refuses_sensors_and_sync_plays_the_single_envs() -> None:
+    sensors = two_sensors("ACNOMDP-CartPole-v0")
+    with pytest.raises(ValueError, match="vectorization_mode='sync'"):
+        gym.make_vec("ACNOMDP-CartPole-v0", num_envs=2, sensors=sensors)
+    envs = gym.make_vec(
+        "ACNOMDP-CartPole-v0", num_envs=2, vectorization_mode="sync", sensors=sensors
+    )
+    singles = [gym.make("ACNOMDP-CartPole-v0", sensors=sensors) for _ in range(2)]
+    obs, _ = envs.reset(seed=10)
+    for i, single in enumerate(singles):
+        assert_same(single.reset(seed=10 + i)[0], obs[i])
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        actions = rng.integers(0, 6, 2)
+        obs, rew, term, trunc, info = envs.step(actions)
+        for i, single in enumerate(singles):
+            o, r, te, tr, inf = single.step(int(actions[i]))
+            assert_same(o, obs[i])
+            assert r == rew[i] and inf["sensor"] == info["sensor"][i]
+        if (term | trunc).any():
+            break
+
+
+def test_multiagent_sensors_per_agent() -> None:
+    from acnomdp_envs.multiagent import rps_v0
+
+    blurry = Confusion(0.7 * np.eye(4) + 0.1 * (1 - np.eye(4)))
+    sensors = {"player_0": [Sensor("exact", 0.1), Sensor("blurry", 0.02, blurry)]}
+    env = rps_v0.parallel_env(cost=0.1, sensors=sensors)
+    assert env.action_space("player_0") == spaces.Discrete(9)
+    assert env.action_space("player_1") == spaces.Discrete(6)
+    traces = []
+    for _ in range(2):
+        env = rps_v0.parallel_env(cost=0.1, sensors=sensors)
+        out = [env.reset(seed=2)]
+        for t in range(10):
+            out.append(env.step({"player_0": (3 + 3 * t) % 9, "player_1": t % 6}))
+        out.append(env.ground_truth["player_0"])
+        traces.append(out)
+    assert_same(traces[0], traces[1])
+    truth = traces[0][-1]
+    assert isinstance(truth, SensorGroundTruth) and sum(truth.sensor_readings) > 0
+
+
+def test_a_sensor_env_pickles_and_copies_mid_episode() -> None:
+    env = gym.make("ACNOMDP-CartPole-v0", sensors=two_sensors("ACNOMDP-CartPole-v0"))
+    env.reset(seed=0)
+    env.step(5)
+    for clone_of in (lambda e: pickle.loads(pickle.dumps(e)), copy.deepcopy):
+        clone = clone_of(env)
+        assert_same(clone.step(4), env.step(4))
+        assert_same(clone.get_wrapper_attr("ground_truth"), env.get_wrapper_attr("ground_truth"))
+
+
+@pytest.mark.parametrize("env_id", CLASSIC_IDS)
+def test_every_classic_id_takes_two_sensors(env_id: str) -> None:
+    env = gym.make(env_id, sensors=two_sensors(env_id))
+    assert task_of(env_id).env_id == env_id
+    trace = _rollout(env, 1, 40)
+    assert isinstance(trace[-1], SensorGroundTruth) and sum(trace[-1].sensor_readings) >= 0
