@@ -22,6 +22,7 @@ from acnomdp_envs.rules.payment import (
     PaymentRule,
     RewardMode,
     payment_table,
+    sensor_payment_table,
 )
 from acnomdp_envs.rules.sensors import (
     Confusion,
@@ -50,4 +51,5 @@ __all__ = [
     "SensorSuite",
     "StaleFill",
     "payment_table",
+    "sensor_payment_table",
 ]

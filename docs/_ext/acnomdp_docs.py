@@ -41,6 +41,8 @@ EXTRA_MODULES = (
     "acnomdp_envs.rules.payment",
     "acnomdp_envs.rules.stale",
     "acnomdp_envs.rules.measurement",
+    "acnomdp_envs.rules.sensors",
+    "acnomdp_envs.sensor_layer",
     "acnomdp_envs.layer",
     "acnomdp_envs.demo",
 )
@@ -349,7 +351,7 @@ def tracks_page() -> str:
 
 #: The top-level pages the root toctree names; any other ``docs/*.md`` is a note.
 MAIN_PAGES = frozenset(
-    {"index", "getting-started", "semantics", "pitfalls", "ARCHITECTURE", "citing"}
+    {"index", "getting-started", "semantics", "sensors", "pitfalls", "ARCHITECTURE", "citing"}
 )
 
 
@@ -545,6 +547,7 @@ def rules_rst(which: str) -> str:
     """The RST of a rules table, built from the registries (:mod:`acnomdp_envs.rules`).
 
     ``"payment"``: the payment table and one line per cost model and reward mode;
+    ``"sensors"``: the payment table with sensors;
     ``"stale"``: one line per stale fill. A rule added to a registry appears here.
     """
     from acnomdp_envs import rules
@@ -560,11 +563,17 @@ def rules_rst(which: str) -> str:
         for mode in rules.REWARD_MODES.values():
             lines.append(f"* ``reward_mode={mode.name!r}``: {mode.summary}")
         return "\n".join(lines) + "\n"
+    if which == "sensors":
+        lines = [".. list-table::", "   :header-rows: 1", ""]
+        for row in [("one env step", "``bonus``", "``penalty``"), *rules.sensor_payment_table()]:
+            lines.append(f"   * - {row[0]}")
+            lines.extend(f"     - {cell}" for cell in row[1:])
+        return "\n".join(lines) + "\n"
     if which == "stale":
         return "".join(
             f"* ``stale={fill.name!r}``: {fill.summary}\n" for fill in rules.STALE_FILLS.values()
         )
-    raise ValueError(f"acnomdp-rules takes 'payment' or 'stale'; got {which!r}")
+    raise ValueError(f"acnomdp-rules takes 'payment', 'sensors' or 'stale'; got {which!r}")
 
 
 class RulesDirective(Directive):
