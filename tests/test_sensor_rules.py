@@ -215,3 +215,35 @@ def test_scalar_and_batched_choice_payments_agree(
         held_single = [
             0.0 if d and a else h for d, a, h in zip(done, active, held_single, strict=True)
         ]
+
+
+@pytest.mark.parametrize(
+    "sensor",
+    [
+        Sensor("exact", 0.5),
+        Sensor("g", 0.1, Gaussian(0.2), features=(0, 2), reveals_reward=False),
+        Sensor("gv", 0.1, Gaussian((0.1, 0.0, 0.3, 1.0))),
+        Sensor("c", -0.1, CONFUSION),
+    ],
+    ids=lambda s: s.name,
+)
+def test_a_sensor_round_trips_through_its_json_dict(sensor: Sensor) -> None:
+    import json
+
+    back = Sensor.from_dict(json.loads(json.dumps(sensor.as_dict())))
+    assert back == sensor
+    assert check_sensors([sensor.as_dict()]) == (sensor,)
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        ({"name": "a"}, "needs 'name' and 'price'"),
+        ({"name": "a", "price": 0.1, "std": 0.1}, "unknown keys"),
+        ({"name": "a", "price": 0.1, "noise": {"kind": "laplace"}}, "'kind' one of"),
+        ({"name": "a", "price": 0.1, "noise": {"kind": "gaussian", "sd": 1}}, "other fields"),
+    ],
+)
+def test_a_bad_sensor_dict_raises_a_named_error(value: Any, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        Sensor.from_dict(value)

@@ -351,3 +351,14 @@ def test_every_classic_id_takes_two_sensors(env_id: str) -> None:
     assert task_of(env_id).env_id == env_id
     trace = _rollout(env, 1, 40)
     assert isinstance(trace[-1], SensorGroundTruth) and sum(trace[-1].sensor_readings) >= 0
+
+
+def test_sensors_given_as_dicts_survive_the_specs_json() -> None:
+    from gymnasium.envs.registration import EnvSpec
+
+    sensors = [s.as_dict() for s in two_sensors("ACNOMDP-CartPole-v0")]
+    env = gym.make("ACNOMDP-CartPole-v0", sensors=sensors)
+    assert env.spec is not None
+    remade = gym.make(EnvSpec.from_json(env.spec.to_json()))
+    assert remade.get_wrapper_attr("config") == env.get_wrapper_attr("config")
+    assert_same(_rollout(remade, 2, 30), _rollout(env, 2, 30))

@@ -49,7 +49,7 @@ Example:
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -327,6 +327,29 @@ class Confusion(NoiseModel):
         return np.array(self.matrix, np.float64)
 
 
+#: The noise models by ``kind``: the values of a sensor dict's ``noise["kind"]``.
+NOISE_MODELS: dict[str, type[NoiseModel]] = {m.kind: m for m in (Exact, Gaussian, Confusion)}
+
+
+def noise_from_dict(value: Mapping[str, Any]) -> NoiseModel:
+    """A noise model from its dict form (``{"kind": ..., <its fields>}``).
+
+    Example:
+        >>> noise_from_dict({"kind": "gaussian", "std": [0.1, 0.0]})
+        Gaussian(std=(0.1, 0.0))
+    """
+    if not isinstance(value, Mapping) or value.get("kind") not in NOISE_MODELS:
+        kinds = ", ".join(repr(k) for k in NOISE_MODELS)
+        raise ValueError(f"noise must be a dict with 'kind' one of {kinds}; got {value!r}")
+    fields = {k: v for k, v in value.items() if k != "kind"}
+    try:
+        return NOISE_MODELS[value["kind"]](**fields)
+    except TypeError:
+        raise ValueError(
+            f"noise {value['kind']!r} takes other fields; got {sorted(fields)}"
+        ) from None
+
+
 # ------------------------------------------------------------------ the sensor
 @dataclass(frozen=True)
 class Sensor:
@@ -399,10 +422,51 @@ class Sensor:
             )
         object.__setattr__(self, "reveals_reward", bool(self.reveals_reward))
 
+    def as_dict(self) -> dict[str, Any]:
+        """The sensor as plain JSON values (what :meth:`from_dict` reads back).
+
+        Example:
+            >>> Sensor("cheap", 0.1, Gaussian(0.2), features=[0]).as_dict()["noise"]
+            {'kind': 'gaussian', 'std': 0.2}
+        """
+        noise: dict[str, Any] = {"kind": self.noise.kind}
+        if isinstance(self.noise, Gaussian):
+            std = self.noise.std
+            noise["std"] = list(std) if isinstance(std, tuple) else std
+        elif isinstance(self.noise, Confusion):
+            noise["matrix"] = [list(row) for row in self.noise.matrix]
+        return {
+            "name": self.name,
+            "price": self.price,
+            "noise": noise,
+            "features": None if self.features is None else list(self.features),
+            "reveals_reward": self.reveals_reward,
+        }
+
+    @classmethod
+    def from_dict(cls, value: Mapping[str, Any]) -> Sensor:
+        """A sensor from its dict form (a track file's, or ``gym.make(sensors=[{...}])``'s).
+
+        Example:
+            >>> Sensor.from_dict({"name": "exact", "price": 0.5})
+            Sensor(name='exact', price=0.5, noise=Exact(), features=None, reveals_reward=True)
+        """
+        allowed = {"name", "price", "noise", "features", "reveals_reward"}
+        unknown = sorted(set(value) - allowed)
+        if unknown:
+            raise ValueError(f"a sensor dict takes {sorted(allowed)}; got unknown keys {unknown}")
+        if "name" not in value or "price" not in value:
+            raise ValueError(f"a sensor dict needs 'name' and 'price'; got {dict(value)!r}")
+        fields = dict(value)
+        if "noise" in fields:
+            fields["noise"] = noise_from_dict(fields["noise"])
+        return cls(**fields)
+
 
 def check_sensors(sensors: object) -> tuple[Sensor, ...]:
     """``sensors`` as a tuple of :class:`Sensor`, checked as a list (not yet against a space).
 
+    Entries may be :class:`Sensor` objects or their dict form (:meth:`Sensor.from_dict`).
     Raises ``ValueError`` naming ``sensors`` for no sensors (m = 0), an entry that is
     not a :class:`Sensor`, or two sensors with one name.
 
@@ -420,7 +484,7 @@ def check_sensors(sensors: object) -> tuple[Sensor, ...]:
     """
     if isinstance(sensors, (str, bytes, Sensor)) or not isinstance(sensors, Iterable):
         raise ValueError(f"sensors must be None or a list of Sensor objects; got {sensors!r}")
-    out = tuple(sensors)
+    out = tuple(Sensor.from_dict(s) if isinstance(s, Mapping) else s for s in sensors)
     if not out:
         raise ValueError(
             f"sensors must list at least one Sensor (m >= 1), or be None; got {sensors!r}"
