@@ -270,6 +270,8 @@ class MacroSensorCodec(MacroActionCodec):
       today, the last entry ``y`` in ``[0, 1]`` gives ``sensor = min(m, 1 + floor(y * m))``;
     * tuple: ``Tuple(control_space, Discrete(K, start=1), Discrete(m, start=1))``.
 
+    With ``m = 1`` every encoding is :class:`MacroActionCodec`'s (the sensor is 1).
+
     Example:
         >>> codec = MacroSensorCodec(spaces.Discrete(2), "flat", max_repeat=3, sensors=2)
         >>> codec.space, codec.decode(7), codec.encode(1, 1, 2)
@@ -286,6 +288,9 @@ class MacroSensorCodec(MacroActionCodec):
         _Codec.__init__(self, control_space, encoding)
         self.max_repeat = int(max_repeat)
         self.m = int(sensors)
+        if self.m == 1:  # today's encodings exactly
+            MacroActionCodec.__init__(self, control_space, encoding, max_repeat)
+            return  # (its decoded table is this class's: (control, k, 1))
         if self.flat_discrete:
             self.space = spaces.Discrete(self._n * self.max_repeat * self.m)
         elif self.flat_box:
@@ -305,6 +310,8 @@ class MacroSensorCodec(MacroActionCodec):
 
     def decode(self, action: Any) -> tuple[Any, int, int]:  # type: ignore[override]
         """``(control, k, sensor)`` for an encoded action; raises on an invalid one."""
+        if self.m == 1:
+            return (*MacroActionCodec.decode(self, action), 1)
         if self.flat_discrete:
             a = _as_int(action)
             if a is None or not 0 <= a < int(self.space.n):  # type: ignore[attr-defined]
@@ -333,6 +340,8 @@ class MacroSensorCodec(MacroActionCodec):
             raise ValueError(f"k must be in 1..{self.max_repeat}; got {k!r}")
         if not 1 <= int(sensor) <= self.m:
             raise ValueError(f"sensor must be in 1..{self.m}; got {sensor!r}")
+        if self.m == 1:
+            return MacroActionCodec.encode(self, control, k)
         if self.flat_discrete:
             n, big_k = self._n, self.max_repeat
             return int(control) - self._start + n * (int(k) - 1) + n * big_k * (int(sensor) - 1)

@@ -120,10 +120,6 @@ def test_one_sensor_codecs_are_todays(wrapper: type[Any]) -> None:
             else:
                 old = MacroActionCodec(control, encoding, 3)  # type: ignore[arg-type]
                 new = MacroSensorCodec(control, encoding, 3, 1)  # type: ignore[arg-type]
-            if wrapper is MacroWrapper and isinstance(control, spaces.Box):
-                continue  # Box macro with m = 1 goes through the plain codec (no 2nd dim)
-            if encoding == "tuple" and wrapper is MacroWrapper:
-                continue  # m >= 2 only: the plain layout keeps the 2-tuple
             assert old.space == new.space
             old.space.seed(0)
             for _ in range(50):
@@ -362,3 +358,19 @@ def test_sensors_given_as_dicts_survive_the_specs_json() -> None:
     remade = gym.make(EnvSpec.from_json(env.spec.to_json()))
     assert remade.get_wrapper_attr("config") == env.get_wrapper_attr("config")
     assert_same(_rollout(remade, 2, 30), _rollout(env, 2, 30))
+
+
+@pytest.mark.parametrize("interface", INTERFACES)
+@pytest.mark.parametrize("env_id", CLASSIC_IDS)
+def test_one_noisy_sensor_keeps_todays_spaces(env_id: str, interface: str) -> None:
+    """m = 1 of every feature (here noisy, hiding the reward): today's spaces and info keys."""
+    noisy = two_sensors(env_id)[1]
+    one = Sensor("one", noisy.price, noisy.noise, reveals_reward=False)
+    plain = gym.make(env_id, interface=interface)
+    sensed = gym.make(env_id, interface=interface, sensors=[one])
+    assert sensed.observation_space == plain.observation_space
+    assert sensed.action_space == plain.action_space
+    plain.reset(seed=0)
+    sensed.reset(seed=0)
+    action = plain.action_space.sample()
+    assert list(sensed.step(action)[4]) == list(plain.step(action)[4])
