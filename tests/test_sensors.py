@@ -329,6 +329,14 @@ def test_multiagent_sensors_per_agent() -> None:
     assert_same(traces[0], traces[1])
     truth = traces[0][-1]
     assert isinstance(truth, SensorGroundTruth) and sum(truth.sensor_readings) > 0
+    aec = rps_v0.env(cost=0.1, sensors=sensors, interface="macro")
+    aec.reset(seed=1)
+    assert aec.action_space("player_0") == spaces.Discrete(3 * 3 * 2)
+    for agent in aec.agent_iter(max_iter=12):
+        *_, terminated, truncated, info = aec.last()
+        action = 1 + 9 * (agent == "player_0")  # control 1, k = 1; player_0 reads "blurry"
+        aec.step(None if terminated or truncated else action)
+    assert aec.ground_truth["player_0"].sensor_readings[1] > 0
 
 
 def test_a_sensor_env_pickles_and_copies_mid_episode() -> None:

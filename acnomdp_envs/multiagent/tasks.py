@@ -205,7 +205,7 @@ def make(
         base_kwargs: Other overrides of the base env's keyword arguments.
         **acnomdp_kwargs: The wrappers' other keywords (``cost_model``, ``reward_mode``,
             ``stale``, ``noise_std``, ``obs_flag``, ``obs_mode``, ``action_encoding``,
-            ``max_repeat``, ``expose_state``), each one value or a dict per agent.
+            ``max_repeat``, ``sensors``, ``expose_state``), each one value or a dict per agent.
             ``time_limit`` raises ``ValueError``: use ``max_cycles``.
 
     Example:
