@@ -221,9 +221,19 @@ class ACNOMDPConfig:
         return dataclasses.replace(self, obs_flag=flag)
 
     def as_kwargs(self) -> dict[str, Any]:
-        """The configuration as plain keyword arguments (JSON-serialisable; sensors as
-        dicts of their fields)."""
-        return asdict(self)
+        """The configuration as plain keyword arguments (JSON-serialisable; the sensors
+        in their dict form, :meth:`~acnomdp_envs.rules.sensors.Sensor.as_dict`).
+
+        Example:
+            >>> from acnomdp_envs.rules.sensors import Sensor
+            >>> kwargs = ACNOMDPConfig(cost=1.0, sensors=[Sensor("a", 0.5)]).as_kwargs()
+            >>> kwargs["sensors"][0]["noise"], ACNOMDPConfig(**kwargs).sensors[0].name
+            ({'kind': 'exact'}, 'a')
+        """
+        kwargs = asdict(dataclasses.replace(self, sensors=None))
+        if self.sensors is not None:
+            kwargs["sensors"] = [sensor.as_dict() for sensor in self.sensors]
+        return kwargs
 
 
 class ACNOMDPSettings(TypedDict, total=False):
