@@ -206,13 +206,16 @@ STEPS = st.lists(
 )
 
 
-def _reference(model: str, mode: str, choices: list[int], rewards: list[float]) -> list[float]:
-    """The payment of each step, from the table written out independently."""
+def _reference(
+    model: str, mode: str, choices: list[int], rewards: list[float], end: int | None = None
+) -> list[float]:
+    """The payment of each step, from the table written out independently (``end``: the
+    index of the step that ends the episode, the last one by default)."""
     prices = [s.price for s in SENSORS]
     top, held, paid = max(prices), 0.0, []
     for t, (s, r) in enumerate(zip(choices, rewards, strict=True)):
         intrinsic = (top if model == "bonus" else 0.0) - (prices[s - 1] if s else 0.0)
-        done = t == len(rewards) - 1
+        done = t == (len(rewards) - 1 if end is None else end)
         if (s and SENSORS[s - 1].reveals_reward) or done:
             extrinsic, held = r + held, 0.0
         elif mode == "defer":
@@ -382,3 +385,41 @@ def test_one_noisy_sensor_keeps_todays_spaces(env_id: str, interface: str) -> No
     sensed.reset(seed=0)
     action = plain.action_space.sample()
     assert list(sensed.step(action)[4]) == list(plain.step(action)[4])
+
+
+MACRO_STEPS = st.lists(st.tuples(st.integers(1, 3), st.integers(1, 3)), min_size=1, max_size=12)
+
+
+@pytest.mark.parametrize("model", COST_MODELS)
+@pytest.mark.parametrize("mode", REWARD_MODES)
+@property_settings(30)
+@given(
+    decisions=MACRO_STEPS,
+    rewards=st.lists(st.floats(-5, 5, allow_nan=False), min_size=1, max_size=30),
+)
+def test_every_macro_step_pays_the_sensor_table(
+    model: str, mode: str, decisions: list[tuple[int, int]], rewards: list[float]
+) -> None:
+    """A macro decision (k, s): its steps 1..k-1 read nothing, its last (the k-th or the
+    episode's end) is read by s; each env step pays the table's amount."""
+    env = MacroWrapper(
+        Secret(rewards), cost=0.0, cost_model=model, reward_mode=mode, sensors=SENSORS, max_repeat=3
+    )
+    env.reset(seed=0)
+    codec = env.get_wrapper_attr("_codec")
+    paid: list[float] = []
+    choices: list[int] = []
+    for k, s in decisions:
+        *_, terminated, truncated, info = env.step(codec.encode(1, k, s))
+        taken = info["env_steps"]
+        choices += [0] * (taken - 1) + [s]
+        paid += list(info["step_rewards"])
+        assert info["sensor"] == SENSORS[s - 1].name
+        if terminated or truncated:
+            break
+    expected = _reference(model, mode, choices, rewards[: len(choices)], end=len(rewards) - 1)
+    assert paid == pytest.approx(expected, abs=1e-9)
+    truth = env.ground_truth
+    assert truth.step_sensor == tuple(choices)
+    assert truth.sensor_readings == tuple(choices.count(s) for s in (1, 2, 3))
+    assert truth.costed_return == pytest.approx(sum(paid), abs=1e-9)
