@@ -159,3 +159,138 @@ def macro_optimum(P: Table, initial: list[float], cfg: dict[str, Any]) -> float:
         return total
 
     return sum(p * value(s, 0) for s, p in enumerate(initial) if p > 0)
+
+
+# ------------------------------------------------------------------ with sensors
+# A sensor here is a plain dict: ``price``, ``matrix`` (``None``: exact; else rows
+# ``P(read | true state)``) and ``reveals`` (whether its reading counts as measured for
+# the reward mode). Choice 0 reads nothing, choice c reads with ``sensors[c - 1]``.
+SensorSpec = dict[str, Any]
+
+
+def _pay_choice(
+    cfg: dict[str, Any], sensors: list[SensorSpec], r: float, held: float, c: int, done: bool
+) -> tuple[float, float]:
+    """The payment table with sensors for one env step: ``(paid, held afterwards)``.
+
+    Penalty: a reading by s pays ``-price_s``, none 0; bonus: ``P - price_s`` and ``P``
+    (``P`` the dearest price). The extrinsic part is the sensor-free table, the step
+    counting as measured iff the chosen sensor reveals the reward."""
+    top = max(s["price"] for s in sensors)
+    if cfg["cost_model"] == "bonus":
+        intrinsic = top - sensors[c - 1]["price"] if c else top
+    else:
+        intrinsic = -sensors[c - 1]["price"] if c else 0.0
+    if (c and sensors[c - 1]["reveals"]) or done:
+        return intrinsic + r + held, 0.0
+    if cfg["reward_mode"] == "withhold":
+        return intrinsic, held
+    if cfg["reward_mode"] == "defer":
+        return intrinsic, held + r
+    return intrinsic + r, held
+
+
+def _readings(sensors: list[SensorSpec], c: int, s2: int) -> list[tuple[float, Any]]:
+    """What choice ``c`` shows in state ``s2``: ``(probability, reading)`` pairs."""
+    if c == 0:
+        return [(1.0, None)]
+    matrix = sensors[c - 1]["matrix"]
+    if matrix is None:
+        return [(1.0, s2)]
+    return [(float(q), o) for o, q in enumerate(matrix[s2]) if q > 0]
+
+
+def _exact(sensors: list[SensorSpec], c: int) -> bool:
+    return c > 0 and sensors[c - 1]["matrix"] is None
+
+
+def sensor_measure_optimum(
+    P: Table,
+    initial: list[float],
+    cfg: dict[str, Any],
+    sensors: list[SensorSpec],
+    horizon: int | None,
+) -> float:
+    """Expectimax over observation histories (reading, reward paid), measure interface
+    with sensors, at most ``horizon`` consecutive non-exact steps (``None``: uncapped)."""
+    A, g, T = len(P[0]), cfg["discount"], cfg["time_limit"]
+
+    def value(particles: list[Particle], t: int, blind: int) -> float:
+        if t >= T:
+            return 0.0
+        best = -np.inf
+        for a, c in itertools.product(range(A), range(len(sensors) + 1)):
+            exact = _exact(sensors, c)
+            if not exact and horizon is not None and blind >= horizon:
+                continue
+            total = 0.0
+            groups: dict[Any, list[Particle]] = defaultdict(list)
+            for p, s, held in particles:
+                for pr, s2, r, term in P[s][a]:
+                    done = term or t + 1 >= T
+                    paid, held2 = _pay_choice(cfg, sensors, r, held, c, done)
+                    total += p * pr * paid
+                    if done:
+                        continue
+                    for q, o in _readings(sensors, c, s2):
+                        groups[(o, round(paid, 9))].append((p * pr * q, s2, held2))
+            for parts in groups.values():
+                total += g * value(parts, t + 1, 0 if exact else blind + 1)
+            best = max(best, total)
+        return float(best)
+
+    return sum(p * value([(1.0, s, 0.0)], 0, 0) for s, p in enumerate(initial) if p > 0)
+
+
+def sensor_macro_optimum(
+    P: Table,
+    initial: list[float],
+    cfg: dict[str, Any],
+    sensors: list[SensorSpec],
+    horizon: int | None,
+) -> float:
+    """Expectimax over observation histories, macro interface with sensors: decisions
+    ``(a, k, c)``, steps ``1..k-1`` read nothing, the k-th (or the ending one) is read by
+    ``c``; at most ``horizon`` consecutive decisions read by a noisy sensor."""
+    A, g, K, T = len(P[0]), cfg["discount"], cfg["max_repeat"], cfg["time_limit"]
+
+    def steps(
+        particles: list[Particle], t: int, a: int, k: int, c: int, i: int
+    ) -> tuple[float, list[list[Particle]]]:
+        """Payments (discounted to the decision) of steps ``i..`` and the particles per
+        observation sequence at the decision's end."""
+        total, last = 0.0, i == k - 1
+        groups: dict[Any, list[Particle]] = defaultdict(list)
+        for p, s, held in particles:
+            for pr, s2, r, term in P[s][a]:
+                done = term or t + i + 1 >= T
+                paid, held2 = _pay_choice(cfg, sensors, r, held, c if last or done else 0, done)
+                total += g**i * p * pr * paid
+                if done:
+                    continue
+                for q, o in _readings(sensors, c, s2) if last else [(1.0, None)]:
+                    groups[(o, round(paid, 9))].append((p * pr * q, s2, held2))
+        if last:
+            return total, list(groups.values())
+        ends: list[list[Particle]] = []
+        for parts in groups.values():
+            sub, sub_ends = steps(parts, t, a, k, c, i + 1)
+            total += sub
+            ends.extend(sub_ends)
+        return total, ends
+
+    def value(particles: list[Particle], t: int, noisy: int) -> float:
+        if t >= T:
+            return 0.0
+        best = -np.inf
+        for a, k, c in itertools.product(range(A), range(1, K + 1), range(1, len(sensors) + 1)):
+            exact = _exact(sensors, c)
+            if not exact and horizon is not None and noisy >= horizon:
+                continue
+            total, ends = steps(particles, t, a, k, c, 0)
+            for parts in ends:
+                total += g**k * value(parts, t + k, 0 if exact else noisy + 1)
+            best = max(best, total)
+        return float(best)
+
+    return sum(p * value([(1.0, s, 0.0)], 0, 0) for s, p in enumerate(initial) if p > 0)

@@ -11,14 +11,20 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 
+from acnomdp_envs.rules.sensors import Exact, Sensor
 from acnomdp_envs.tabular.config import SolverConfig
 from acnomdp_envs.tabular.evaluate import evaluate
 from acnomdp_envs.tabular.mdp import TabularMDP, tables_from_env
+from acnomdp_envs.tabular.sensor_evaluate import evaluate_sensors
+from acnomdp_envs.tabular.sensor_macro import solve_macro_sensors
+from acnomdp_envs.tabular.sensor_solver import solve_measure_sensors
+from acnomdp_envs.tabular.sensors import sensor_tables
 from acnomdp_envs.tabular.solver import Solution, clairvoyant_value, solve_macro, solve_measure
 
 #: The blind-step cap used when neither the caller nor the task gives one.
@@ -48,15 +54,31 @@ def _task_defaults(env_id: str) -> tuple[int, float]:
 
 
 def solver_config(
-    env_id: str, horizon: int | None = None, discount: float | None = None, **env_kwargs: Any
+    env_id: str,
+    horizon: int | None = None,
+    discount: float | None = None,
+    sensors: Sequence[Sensor] | None = None,
+    macro_horizon: int = 1,
+    **env_kwargs: Any,
 ) -> tuple[TabularMDP, SolverConfig]:
     """The tables and :class:`SolverConfig` of ``gym.make(env_id, **env_kwargs)``.
+
+    ``sensors`` (a list of :class:`~acnomdp_envs.rules.sensors.Sensor`, ``Exact`` or a
+    ``Confusion`` over the states) are checked against the tables here, so a bad list
+    fails at once with the sensor's name; ``macro_horizon`` caps the macro interface's
+    consecutive noisy decisions. (They are the solver's: they are not passed to
+    ``gym.make``.)
 
     Example:
         >>> import acnomdp_envs
         >>> mdp, cfg = solver_config("ACNOMDP-FrozenLake4x4-v0", cost=0.02)
         >>> mdp.n_states, cfg.cost, cfg.cost_model, cfg.time_limit
         (16, 0.02, 'penalty', 100)
+        >>> from acnomdp_envs.rules.sensors import Confusion, Sensor
+        >>> solver_config("ACNOMDP-TrapChain-v0", sensors=[Sensor("x", 0.1, Confusion(((1.0,),)))])
+        Traceback (most recent call last):
+        ...
+        ValueError: sensor 'x': the Confusion matrix is 1x1, but the observation space is Discrete(10) (n = 10)
     """
     env_kwargs.pop("interface", None)
     env = gym.make(env_id, **env_kwargs)
@@ -80,8 +102,25 @@ def solver_config(
         time_limit=config.time_limit,
         horizon=task_h if horizon is None else horizon,
         max_repeat=config.max_repeat,
+        sensors=None if sensors is None else tuple(sensors),
+        macro_horizon=macro_horizon,
     )
+    if cfg.sensors is not None:
+        sensor_tables(mdp, cfg)  # the named errors, before any solve
     return mdp, cfg
+
+
+def _plain(cfg: SolverConfig) -> bool:
+    """One exact sensor of the state, revealing the reward, priced ``cost``: today's."""
+    if cfg.sensors is None or len(cfg.sensors) != 1:
+        return False
+    sensor = cfg.sensors[0]
+    return (
+        isinstance(sensor.noise, Exact)
+        and sensor.reveals_reward
+        and sensor.features in (None, (0,))
+        and sensor.price == cfg.cost
+    )
 
 
 _CACHE: dict[str, SolvedEnv] = {}
@@ -122,7 +161,12 @@ def _stats(mdp: TabularMDP, cfg: SolverConfig, sol: Solution) -> dict[str, float
 
 
 def reference_values(
-    env_id: str, horizon: int | None = None, discount: float | None = None, **env_kwargs: Any
+    env_id: str,
+    horizon: int | None = None,
+    discount: float | None = None,
+    sensors: Sequence[Sensor] | None = None,
+    macro_horizon: int = 1,
+    **env_kwargs: Any,
 ) -> dict[str, Any]:
     """The solver's figures for ``gym.make(env_id, **env_kwargs)``.
 
@@ -149,9 +193,17 @@ def reference_values(
         True
         >>> ref["always_measure"]["value"] <= ref["measure"]["lower"]
         True
+
+    With ``sensors`` (see :func:`reference_values_with_sensors`) the figures are the
+    sensors' problem's; one exact sensor priced at the id's ``cost`` gives exactly the
+    figures above, plus the per-sensor ``sensors`` block.
     """
     env_kwargs.pop("interface", None)
-    mdp, cfg = solver_config(env_id, horizon, discount, **env_kwargs)
+    mdp, cfg = solver_config(env_id, horizon, discount, sensors, macro_horizon, **env_kwargs)
+    if cfg.sensors is not None and not _plain(cfg):
+        return reference_values_with_sensors(mdp, cfg, env_id, env_kwargs)
+    plain = cfg.sensors
+    cfg = cfg.with_changes(sensors=None)
     start = time.perf_counter()
     lower = solve_measure(mdp, cfg, "lower")
     upper = solve_measure(mdp, cfg, "upper")
@@ -165,7 +217,7 @@ def reference_values(
         nodes=float(lower.policy.tree.n_nodes),  # type: ignore[union-attr]
     )
     agent_kwargs = {"env_id": env_id, "env_kwargs": env_kwargs, "horizon": cfg.horizon}
-    return {
+    out = {
         "env_id": env_id,
         "env_kwargs": env_kwargs,
         "cost": cfg.cost,
@@ -188,6 +240,117 @@ def reference_values(
         },
         "total_solve_s": time.perf_counter() - start,
     }
+    if plain is not None:  # one exact sensor: its readings are the measurements
+        sensor = plain[0]
+        out["sensors"] = _describe(plain)
+        for key in ("measure", "macro", "always_measure"):
+            n = out[key]["measurement_rate"] * out[key]["env_steps"]  # type: ignore[index]
+            out[key]["readings"] = {sensor.name: n}  # type: ignore[index]
+            out[key]["price_paid"] = {sensor.name: n * sensor.price}  # type: ignore[index]
+    return out
+
+
+def _describe(sensors: Sequence[Sensor]) -> list[dict[str, Any]]:
+    return [
+        {
+            "name": s.name,
+            "price": s.price,
+            "noise": s.noise.kind,
+            "reveals_reward": s.reveals_reward,
+        }
+        for s in sensors
+    ]
+
+
+def _sensor_stats(mdp: TabularMDP, cfg: SolverConfig, sol: Solution) -> dict[str, Any]:
+    stats = evaluate_sensors(mdp, cfg, sol.policy)  # type: ignore[arg-type]
+    names = [s.name for s in cfg.sensors or ()]
+    return {
+        "value": sol.value,
+        "expected_return": stats["return"],
+        "measurement_rate": stats["measurement_rate"],
+        "goal_rate": stats["goal"],
+        "env_steps": stats["env_steps"],
+        "readings": {n: stats[f"readings/{n}"] for n in names},
+        "price_paid": {n: stats[f"price_paid/{n}"] for n in names},
+        "solve_s": sol.solve_s,
+        "nbytes": float(sol.nbytes),
+    }
+
+
+def _gap(lower: float, upper: float) -> float:
+    return (upper - lower) / abs(upper) if upper else 0.0
+
+
+def reference_values_with_sensors(
+    mdp: TabularMDP, cfg: SolverConfig, env_id: str = "", env_kwargs: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The solver's figures with ``cfg.sensors`` (JSON-serialisable).
+
+    * ``measure``: ``lower`` / ``upper`` / ``gap`` of the measure interface (cap
+      ``horizon`` on consecutive non-exact steps) and the lower policy's exact
+      statistics, with ``readings`` and ``price_paid`` per sensor (expected per episode);
+    * ``macro``: the same for the macro interface (cap ``macro_horizon`` on consecutive
+      noisy decisions; ``value`` is its ``lower``; with exact sensors only both are the
+      exact semi-MDP optimum);
+    * ``always_measure`` (with an exact sensor): the optimum reading every step exactly;
+    * ``sensors``: each sensor's name, price, noise kind and ``reveals_reward``.
+
+    No oracle agent or clairvoyant bound yet with sensors.
+
+    Example:
+        >>> import acnomdp_envs
+        >>> from acnomdp_envs.rules.sensors import Sensor
+        >>> mdp, cfg = solver_config(
+        ...     "ACNOMDP-TrapChain-v0", horizon=2,
+        ...     sensors=[Sensor("dear", 0.05), Sensor("cheap", 0.02, reveals_reward=False)],
+        ... )
+        >>> ref = reference_values_with_sensors(mdp, cfg)
+        >>> ref["measure"]["lower"] <= ref["measure"]["upper"]
+        True
+        >>> ref["measure"]["readings"]["dear"]  # the goal's step ends the episode: always paid
+        0.0
+    """
+    start = time.perf_counter()
+    st = sensor_tables(mdp, cfg)
+    lower = solve_measure_sensors(mdp, cfg, "lower")
+    upper = solve_measure_sensors(mdp, cfg, "upper")
+    macro_lower = solve_macro_sensors(mdp, cfg, "lower")
+    macro_upper = solve_macro_sensors(mdp, cfg, "upper")
+    measure = _sensor_stats(mdp, cfg, lower)
+    measure.update(
+        lower=lower.value,
+        upper=upper.value,
+        gap=_gap(lower.value, upper.value),
+        nodes=float(lower.policy.tree.n_nodes),  # type: ignore[union-attr]
+    )
+    macro = _sensor_stats(mdp, cfg, macro_lower)
+    macro.update(
+        lower=macro_lower.value,
+        upper=macro_upper.value,
+        gap=_gap(macro_lower.value, macro_upper.value),
+        nodes=float(macro_lower.policy.tree.n_nodes),  # type: ignore[union-attr]
+    )
+    out: dict[str, Any] = {
+        "env_id": env_id,
+        "env_kwargs": env_kwargs or {},
+        "cost_model": cfg.cost_model,
+        "reward_mode": cfg.reward_mode,
+        "time_limit": cfg.time_limit,
+        "discount": cfg.discount,
+        "horizon": cfg.horizon,
+        "macro_horizon": cfg.macro_horizon,
+        "max_repeat": cfg.max_repeat,
+        "sensors": _describe(cfg.sensors or ()),
+        "measure": measure,
+        "macro": macro,
+    }
+    if st.exact_choices:
+        always_cfg = cfg.with_changes(horizon=0)
+        always = solve_measure_sensors(mdp, always_cfg, "lower")
+        out["always_measure"] = _sensor_stats(mdp, always_cfg, always)
+    out["total_solve_s"] = time.perf_counter() - start
+    return out
 
 
 def regret(

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 from acnomdp_envs.config import CostModel, RewardMode, check_choice
 from acnomdp_envs.rules.payment import COST_MODELS, REWARD_MODES, PaymentRule
 from acnomdp_envs.rules.payment import RewardMode as RewardModeRule
+from acnomdp_envs.rules.sensors import Sensor, check_sensors
 
 
 def _check_int(name: str, value: Any, low: int, allowed: str) -> int:
@@ -34,6 +35,13 @@ class SolverConfig:
             interface's capped problem (``0``: always measure).
         max_repeat: ``K`` of the macro interface.
         tol: Convergence tolerance of the infinite-horizon iteration.
+        sensors: ``None`` (one exact sensor priced ``cost``: today's problem), or the
+            :class:`~acnomdp_envs.rules.sensors.Sensor` list of the env; each priced
+            by the payment rule (``cost`` is then not used), its noise ``Exact`` or a
+            ``Confusion`` matrix over the states (checked against the tables by the
+            solver, :mod:`acnomdp_envs.tabular.sensors`).
+        macro_horizon: With sensors, the macro interface's cap on consecutive macro
+            decisions read by a noisy sensor (its capped tree, like ``horizon``).
 
     Example:
         >>> SolverConfig(cost=0.01, cost_model="penalty", time_limit=100).horizon
@@ -52,6 +60,8 @@ class SolverConfig:
     horizon: int = 2
     max_repeat: int = 3
     tol: float = 1e-10
+    sensors: tuple[Sensor, ...] | None = None
+    macro_horizon: int = 1
 
     def __post_init__(self) -> None:
         if isinstance(self.cost, bool) or not isinstance(self.cost, (int, float)):
@@ -78,11 +88,30 @@ class SolverConfig:
         _check_int("max_repeat", self.max_repeat, 1, "an integer >= 1 (K)")
         if not 0.0 < float(self.tol) < 1.0:
             raise ValueError(f"tol must be in (0, 1); got {self.tol!r}")
+        _check_int(
+            "macro_horizon", self.macro_horizon, 0, "an integer >= 0 (noisy macro decisions)"
+        )
+        if self.sensors is not None:
+            sensors = check_sensors(self.sensors)
+            for sensor in sensors:
+                try:
+                    COST_MODELS[self.cost_model].check(sensor.price, "price")
+                except ValueError as e:
+                    raise ValueError(f"sensor {sensor.name!r}: {e}") from None
+            object.__setattr__(self, "sensors", sensors)
 
     @property
     def payment(self) -> PaymentRule:
         """The payment rule the solver's matrices apply (:mod:`acnomdp_envs.rules`)."""
-        return PaymentRule(self.cost, self.cost_model, self.reward_mode)
+        if self.sensors is None:
+            return PaymentRule(self.cost, self.cost_model, self.reward_mode)
+        return PaymentRule(
+            self.cost,
+            self.cost_model,
+            self.reward_mode,
+            prices=[s.price for s in self.sensors],
+            reveals_reward=[s.reveals_reward for s in self.sensors],
+        )
 
     @property
     def unmeasured_rule(self) -> RewardModeRule:
@@ -101,4 +130,7 @@ class SolverConfig:
 
     def with_changes(self, **changes: Any) -> SolverConfig:
         """A copy with some fields replaced (validated again)."""
-        return SolverConfig(**{**asdict(self), **changes})
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ValueError(f"with_changes got unknown fields {sorted(unknown)}")
+        return replace(self, **changes)
