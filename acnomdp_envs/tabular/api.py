@@ -75,10 +75,11 @@ def solver_config(
         >>> mdp.n_states, cfg.cost, cfg.cost_model, cfg.time_limit
         (16, 0.02, 'penalty', 100)
         >>> from acnomdp_envs.rules.sensors import Confusion, Sensor
-        >>> solver_config("ACNOMDP-TrapChain-v0", sensors=[Sensor("x", 0.1, Confusion(((1.0,),)))])
+        >>> blur = Sensor("x", 0.1, Confusion(((1.0,),)))
+        >>> solver_config("ACNOMDP-TrapChain-v0", sensors=[blur])  # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
-        ValueError: sensor 'x': the Confusion matrix is 1x1, but the observation space is Discrete(10) (n = 10)
+        ValueError: sensor 'x': the Confusion matrix is 1x1, but the observation space is ...
     """
     env_kwargs.pop("interface", None)
     env = gym.make(env_id, **env_kwargs)

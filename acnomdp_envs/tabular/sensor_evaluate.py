@@ -95,9 +95,7 @@ def _evaluate_measure(
             sel = choice == c
             if sel.any():
                 kids = tree.child[live[sel], ctrl[sel]][:, tree.branch_choice == c]
-                nxt += np.bincount(
-                    kids.ravel(), np.repeat(wl[sel], kids.shape[1]), minlength=N + 1
-                )
+                nxt += np.bincount(kids.ravel(), np.repeat(wl[sel], kids.shape[1]), minlength=N + 1)
         nxt[N] = 0.0
         w = nxt
     _per_sensor(out, st, readings)

@@ -236,10 +236,10 @@ def solve_macro_sensors(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lowe
     start = time.perf_counter()
     st = sensor_tables(mdp, cfg)
     if cfg.unmeasured_rule.holds and not (st.exact[1:].all() and st.reveals[1:].all()):
+        odd = [n for c, n in enumerate(st.names, 1) if not (st.exact[c] and st.reveals[c])]
         raise ValueError(
             f"sensors: with reward_mode={cfg.reward_mode!r} the macro solver needs every "
-            f"sensor exact and revealing the reward; got {dict(zip(st.names, st.exact[1:]))} "
-            f"(exact) and {dict(zip(st.names, st.reveals[1:]))} (reveals_reward)"
+            f"sensor exact and revealing the reward; {odd} are not"
         )
     H = cfg.macro_horizon
     if bound == "lower":

@@ -112,9 +112,7 @@ def _check_cap(cfg: SolverConfig, st: SensorTables, horizon: int, what: str) -> 
     )
 
 
-def solve_measure_sensors(
-    mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower"
-) -> Solution:
+def solve_measure_sensors(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lower") -> Solution:
     """Optimal value and policy of the measure interface with ``cfg.sensors``.
 
     Example:
@@ -174,9 +172,7 @@ def solve_measure_sensors(
         v[:N] = flat[np.arange(N), best]
         v[N] = 0.0
         policy[0 if stationary else t] = best
-        done = stationary and bool(
-            np.max(np.abs(v - v_next)) <= cfg.tol * (1.0 - cfg.discount)
-        )
+        done = stationary and bool(np.max(np.abs(v - v_next)) <= cfg.tol * (1.0 - cfg.discount))
         v_next = v
         if done:
             break

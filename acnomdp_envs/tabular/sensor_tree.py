@@ -63,9 +63,7 @@ class SensorTree:
     def branch_of(self, choice: int, reading: int, reward: float) -> int:
         """The branch index of an observation (``reward`` matched to the nearest class)."""
         candidates = [
-            i
-            for i, b in enumerate(self.branches)
-            if b.choice == choice and b.reading == reading
+            i for i, b in enumerate(self.branches) if b.choice == choice and b.reading == reading
         ]
         if not candidates:
             raise ValueError(f"no branch for choice {choice}, reading {reading}")
