@@ -142,7 +142,7 @@ def solve_measure_sensors(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lo
     M1 = st.m + 1
     blind_ok = tree.depth < H if bound == "lower" else tree.depth <= H
     at_cap = np.flatnonzero(tree.depth == H) if bound == "upper" else np.zeros(0, np.int64)
-    groups = {c: np.flatnonzero(tree.branch_choice == c) for c in st.blind_choices}
+    kids = {c: tree.child[:, :, tree.branch_choice == c] for c in st.blind_choices}
     T = cfg.time_limit if cfg.time_limit is not None else MAX_ITERATIONS
     stationary = cfg.time_limit is None
     policy = np.zeros((1 if stationary else T, N), np.int16 if M1 * A < 2**15 else np.int64)
@@ -158,8 +158,7 @@ def solve_measure_sensors(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lo
             elif st.exact[c]:
                 q[c] = pays.pay[c] + cont_exact
             else:
-                kids = tree.child[:, :, groups[c]]
-                q[c] = pays.pay[c] + g * v_next[kids].sum(axis=2)
+                q[c] = pays.pay[c] + g * v_next[kids[c]].sum(axis=2)
                 if at_cap.size:  # the upper bound's free reveal after the step
                     late = 1.0 if g == 1.0 else (0.0 if stationary else g ** (T - 2 - t))
                     reveal = g * (pays.held_pos[at_cap] + late * pays.held_neg[at_cap])
