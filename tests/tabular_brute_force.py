@@ -212,7 +212,8 @@ def sensor_measure_optimum(
     horizon: int | None,
 ) -> float:
     """Expectimax over observation histories (reading, reward paid), measure interface
-    with sensors, at most ``horizon`` consecutive non-exact steps (``None``: uncapped)."""
+    with sensors, at most ``horizon`` consecutive non-exact steps (``None``: uncapped);
+    a noisy reading that leaves one possible state counts as exact (:func:`_certain`)."""
     A, g, T = len(P[0]), cfg["discount"], cfg["time_limit"]
 
     def value(particles: list[Particle], t: int, blind: int) -> float:
@@ -235,11 +236,18 @@ def sensor_measure_optimum(
                     for q, o in _readings(sensors, c, s2):
                         groups[(o, round(paid, 9))].append((p * pr * q, s2, held2))
             for parts in groups.values():
-                total += g * value(parts, t + 1, 0 if exact else blind + 1)
+                known = exact or (c > 0 and _certain(cfg, parts))
+                total += g * value(parts, t + 1, 0 if known else blind + 1)
             best = max(best, total)
         return float(best)
 
     return sum(p * value([(1.0, s, 0.0)], 0, 0) for s, p in enumerate(initial) if p > 0)
+
+
+def _certain(cfg: dict[str, Any], parts: list[Particle]) -> bool:
+    """A noisy reading that left one possible state counts as exact for the cap (not
+    with ``defer``: the held amount still differs between paths)."""
+    return cfg["reward_mode"] != "defer" and len({s for _, s, _ in parts}) == 1
 
 
 def sensor_macro_optimum(

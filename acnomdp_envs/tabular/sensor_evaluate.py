@@ -69,6 +69,7 @@ def _evaluate_measure(
     w[:S] = mdp.initial
     out = {"value": 0.0, "return": 0.0, "env_steps": 0.0, "goal": 0.0}
     readings = np.zeros(st.m + 1)
+    col = tree.collapsed
     for t in range(T):
         live = np.flatnonzero(w[:N] > 0)
         if live.size == 0 or (cfg.time_limit is None and w[live] @ mass[live] < MIN_LIVE_MASS):
@@ -96,6 +97,11 @@ def _evaluate_measure(
             if sel.any():
                 kids = tree.child[live[sel], ctrl[sel]][:, tree.branch_choice == c]
                 nxt += np.bincount(kids.ravel(), np.repeat(wl[sel], kids.shape[1]), minlength=N + 1)
+        if col["node"].size:  # noisy readings that left no doubt: to their state
+            chosen = np.full(N, -1, np.int64)
+            chosen[live] = act
+            hit = chosen[col["node"]] == col["control"] + A * col["choice"]
+            nxt[:S] += np.bincount(col["state"][hit], w[col["node"][hit]] * col["mass"][hit], S)
         nxt[N] = 0.0
         w = nxt
     _per_sensor(out, st, readings)

@@ -8,8 +8,9 @@ reward (penalty: ``-price_c``, ``0`` for none; bonus: ``P - price_c``, ``P`` for
 counting as measured iff the chosen sensor reveals the reward; the step that ends the
 episode pays ``r_ext + deferred`` whatever the choice.
 
-* ``bound="lower"``: at most ``H`` consecutive non-exact steps (no reading or a noisy
-  one); the optimum of that capped problem is a lower bound on the uncapped optimum.
+* ``bound="lower"``: at most ``H`` consecutive non-exact steps (no reading, or a noisy
+  one whose posterior is not certain -- a certain one counts as exact, see
+  :mod:`acnomdp_envs.tabular.sensor_tree`); the optimum of that capped problem is a lower bound on the uncapped optimum.
   It needs an exact sensor unless ``H >= time_limit`` (the cap then never binds).
 * ``bound="upper"``: the same DP where the ``(H+1)``-th non-exact step is allowed, paid
   as chosen, and reveals the state for free; the relaxed agent can imitate any uncapped
@@ -101,6 +102,20 @@ def step_payments(
     return StepPayments(pay, last, held_pos, held_neg)
 
 
+def _folded(tree: SensorTree, A: int) -> dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per noisy choice, its collapsed readings: ``(node * A + control, state, mass)``."""
+    col = tree.collapsed
+    out = {}
+    for c in np.unique(col["choice"]).tolist():
+        sel = col["choice"] == c
+        out[int(c)] = (
+            col["node"][sel] * A + col["control"][sel],
+            col["state"][sel],
+            col["mass"][sel],
+        )
+    return out
+
+
 def _check_cap(cfg: SolverConfig, st: SensorTables, horizon: int, what: str) -> None:
     if st.exact_choices or (cfg.time_limit is not None and horizon >= cfg.time_limit):
         return
@@ -143,6 +158,7 @@ def solve_measure_sensors(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lo
     blind_ok = tree.depth < H if bound == "lower" else tree.depth <= H
     at_cap = np.flatnonzero(tree.depth == H) if bound == "upper" else np.zeros(0, np.int64)
     kids = {c: tree.child[:, :, tree.branch_choice == c] for c in st.blind_choices}
+    folded = _folded(tree, A)
     T = cfg.time_limit if cfg.time_limit is not None else MAX_ITERATIONS
     stationary = cfg.time_limit is None
     policy = np.zeros((1 if stationary else T, N), np.int16 if M1 * A < 2**15 else np.int64)
@@ -159,6 +175,9 @@ def solve_measure_sensors(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lo
                 q[c] = pays.pay[c] + cont_exact
             else:
                 q[c] = pays.pay[c] + g * v_next[kids[c]].sum(axis=2)
+                if c in folded:  # noisy readings that left no doubt: the state's future
+                    cell, state, mass = folded[c]
+                    q[c] += g * np.bincount(cell, mass * v_next[state], N * A).reshape(N, A)
                 if at_cap.size:  # the upper bound's free reveal after the step
                     late = 1.0 if g == 1.0 else (0.0 if stationary else g ** (T - 2 - t))
                     reveal = g * (pays.held_pos[at_cap] + late * pays.held_neg[at_cap])

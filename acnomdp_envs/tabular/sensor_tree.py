@@ -12,6 +12,11 @@ probability of the observation. With a reward mode that holds the reward (``defe
 noisy sensors keeping it held) nodes also carry ``dpos`` / ``dneg`` as in the
 sensor-free tree. With one exact sensor the branches are the sensor-free tree's
 observation classes, in the same order, and the nodes are the same beliefs.
+
+A noisy reading whose posterior is certain (one state) is as good as an exact one: it
+becomes no node but a *collapsed* entry (the node, control, choice, the state and the
+observation's probability), whose future is the state's (not with a reward mode that
+holds the reward: the held amount would be lost).
 """
 
 from __future__ import annotations
@@ -38,6 +43,8 @@ class SensorTree:
             there is none (a zero-value slot).
         branches: The ``B`` branches (grouped by choice, choice 0 first).
         branch_choice: ``(B,)``, each branch's choice.
+        collapsed: Noisy readings with a certain posterior: ``node``, ``control``,
+            ``choice``, ``state`` and ``mass`` (its probability), each ``(n,)``.
     """
 
     root: np.ndarray
@@ -48,6 +55,7 @@ class SensorTree:
     child: np.ndarray
     branches: tuple[Branch, ...]
     branch_choice: np.ndarray
+    collapsed: dict[str, np.ndarray]
 
     @property
     def n_nodes(self) -> int:
@@ -101,6 +109,8 @@ def build_sensor_tree(
     roots = [np.arange(S)]
     children: list[np.ndarray] = []
     count = S
+    level_start = 0
+    folded: list[tuple[np.ndarray, int, int, np.ndarray, np.ndarray]] = []
     for _ in range(depth):
         bel, dp, dn, root = bels[-1], dposs[-1], dnegs[-1], roots[-1]
         child = np.full((bel.shape[0], A, B), -1, np.int64)
@@ -109,6 +119,19 @@ def build_sensor_tree(
             for b, branch in enumerate(branches):
                 b2 = bel @ branch.table[a]
                 keep = np.flatnonzero(b2.sum(axis=1) >= MIN_MASS)
+                if branch.choice > 0 and not defer and keep.size:
+                    certain = (b2[keep] > 0).sum(axis=1) == 1
+                    rows = keep[certain]
+                    folded.append(
+                        (
+                            level_start + rows,
+                            a,
+                            branch.choice,
+                            np.argmax(b2[rows], axis=1),
+                            b2[rows].sum(axis=1),
+                        )
+                    )
+                    keep = keep[~certain]
                 if keep.size == 0:
                     continue
                 child[keep, a, b] = count + np.arange(keep.size)
@@ -119,6 +142,7 @@ def build_sensor_tree(
                     new_dn.append(dn[keep] @ branch.table[a] + bel[keep] @ branch.rneg[a])
                 new_root.append(root[keep])
         children.append(child)
+        level_start += bel.shape[0]
         if not new_bel:
             break
         bels.append(np.concatenate(new_bel))
@@ -140,4 +164,28 @@ def build_sensor_tree(
         child=child_all,
         branches=branches,
         branch_choice=np.array([b.choice for b in branches], np.int64),
+        collapsed=_collapsed(folded),
     )
+
+
+def _collapsed(
+    folded: list[tuple[np.ndarray, int, int, np.ndarray, np.ndarray]],
+) -> dict[str, np.ndarray]:
+    """The collapsed entries as flat arrays (see :class:`SensorTree`)."""
+    parts = [f for f in folded if f[0].size]
+    if not parts:
+        empty = np.zeros(0, np.int64)
+        return {
+            "node": empty,
+            "control": empty,
+            "choice": empty,
+            "state": empty,
+            "mass": np.zeros(0),
+        }
+    return {
+        "node": np.concatenate([f[0] for f in parts]).astype(np.int64),
+        "control": np.concatenate([np.full(f[0].size, f[1], np.int64) for f in parts]),
+        "choice": np.concatenate([np.full(f[0].size, f[2], np.int64) for f in parts]),
+        "state": np.concatenate([f[3] for f in parts]).astype(np.int64),
+        "mass": np.concatenate([f[4] for f in parts]),
+    }
