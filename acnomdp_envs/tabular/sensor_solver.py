@@ -11,7 +11,8 @@ episode pays ``r_ext + deferred`` whatever the choice.
 * ``bound="lower"``: at most ``H`` consecutive non-exact steps (no reading, or a noisy
   one whose posterior is not certain -- a certain one counts as exact, see
   :mod:`acnomdp_envs.tabular.sensor_tree`); the optimum of that capped problem is a
-  lower bound on the uncapped optimum. It needs an exact sensor unless ``H >= time_limit`` (the cap then never binds).
+  lower bound on the uncapped optimum. It needs an exact sensor unless
+  ``H >= time_limit`` (the cap then never binds).
 * ``bound="upper"``: the same DP where the ``(H+1)``-th non-exact step is allowed, paid
   as chosen, and reveals the state for free; the relaxed agent can imitate any uncapped
   policy (it can draw the noisy reading it was not shown from the state it was), so
