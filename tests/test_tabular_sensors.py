@@ -276,3 +276,37 @@ def test_bad_sensor_settings_are_named() -> None:
         solve_macro_sensors(_tiny(), defer)
     with pytest.raises(ValueError, match="Discrete\\(16\\)"):
         solver_config("ACNOMDP-FrozenLake4x4-v0", sensors=[Sensor("x", 0.1, Confusion(((1.0,),)))])
+
+
+# ----------------------------------------------------------------- the probe script
+def test_probe_script_figures_are_consistent() -> None:
+    """``scripts/probe_tabular_sensors.py``: its no-training reference equals the solver
+    on the uniform-control MDP, and one setting's figures are ordered as they must be."""
+    from types import SimpleNamespace
+
+    from tests.utils import load_script
+
+    probe = load_script("probe_tabular_sensors")
+    mdp, cfg = solver_config(probe.ENV_ID)
+    assert cfg.time_limit is not None
+    uniform = TabularMDP(
+        **{
+            **mdp.__dict__,
+            "n_actions": 1,
+            "act": np.zeros_like(mdp.act),
+            "prob": mdp.prob / mdp.n_actions,
+        }
+    )
+    free = SolverConfig(0.0, "penalty", time_limit=cfg.time_limit, horizon=0)
+    assert probe.random_control_value(mdp, cfg.time_limit) == pytest.approx(
+        solve_measure(uniform, free).value, abs=1e-12
+    )
+    matrix = probe.blurry_matrix("grid", 0.4)
+    assert np.allclose(matrix.sum(axis=1), 1.0) and matrix[5, 5] == pytest.approx(0.6)
+    with pytest.raises(ValueError, match="kind"):
+        probe.blurry_matrix("ring", 0.1)
+    row = probe.probe("pair", 0.2, 0.02, 0.002, SimpleNamespace(horizon=1, exact_horizon=2))
+    assert row["always_exact"] <= row["exact_lower"] <= row["exact_upper"]
+    assert row["exact_lower"] <= row["mixed_lower"] <= row["mixed_upper"]
+    assert row["readings_exact"] > 0 and row["readings_blurry"] > 0
+    assert row["passes"] == (row["margin_share"] >= probe.PASS_SHARE)
