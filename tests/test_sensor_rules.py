@@ -30,6 +30,7 @@ from tests.utils import COST_MODELS, REWARD_MODES, property_settings
 BOX = spaces.Box(-1.0, 1.0, (4,))
 INT_BOX = spaces.Box(0, 9, (3,), np.int64)
 DISCRETE = spaces.Discrete(3, start=2)
+ONE_HOT = spaces.Box(0.0, 1.0, (3,), np.float32)
 CONFUSION = Confusion(((0.6, 0.3, 0.1), (0.2, 0.8, 0.0), (0.0, 0.0, 1.0)))
 
 
@@ -61,7 +62,11 @@ CONFUSION = Confusion(((0.6, 0.3, 0.1), (0.2, 0.8, 0.0), (0.0, 0.0, 1.0)))
             "sensor 's': feature 4 is not a feature of",
         ),
         (lambda: SensorSuite([Sensor("s", 0.1, Gaussian(0.1))], DISCRETE), "needs a Box"),
-        (lambda: SensorSuite([Sensor("s", 0.1, CONFUSION)], BOX), "needs a Discrete"),
+        (lambda: SensorSuite([Sensor("s", 0.1, CONFUSION)], BOX), "Confusion matrix is 3x3"),
+        (
+            lambda: SensorSuite([Sensor("s", 0.1, CONFUSION)], spaces.Box(0, 1, (3, 3))),
+            "needs a Discrete or a one-hot",
+        ),
         (
             lambda: SensorSuite([Sensor("s", 0.1, Gaussian((0.1, 0.2)))], BOX),
             "Gaussian std has 2 entries, but the observation has 4 features",
@@ -106,6 +111,7 @@ NOISES: list[tuple[NoiseModel, spaces.Space[Any]]] = [
     (Gaussian((0.0, 0.5, 2.0, 0.1)), BOX),
     (Gaussian(1.5), INT_BOX),
     (CONFUSION, DISCRETE),
+    (CONFUSION, ONE_HOT),
     (Exact(), DISCRETE),
 ]
 
@@ -209,3 +215,35 @@ def test_scalar_and_batched_choice_payments_agree(
         held_single = [
             0.0 if d and a else h for d, a, h in zip(done, active, held_single, strict=True)
         ]
+
+
+@pytest.mark.parametrize(
+    "sensor",
+    [
+        Sensor("exact", 0.5),
+        Sensor("g", 0.1, Gaussian(0.2), features=(0, 2), reveals_reward=False),
+        Sensor("gv", 0.1, Gaussian((0.1, 0.0, 0.3, 1.0))),
+        Sensor("c", -0.1, CONFUSION),
+    ],
+    ids=lambda s: s.name,
+)
+def test_a_sensor_round_trips_through_its_json_dict(sensor: Sensor) -> None:
+    import json
+
+    back = Sensor.from_dict(json.loads(json.dumps(sensor.as_dict())))
+    assert back == sensor
+    assert check_sensors([sensor.as_dict()]) == (sensor,)
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        ({"name": "a"}, "needs 'name' and 'price'"),
+        ({"name": "a", "price": 0.1, "std": 0.1}, "unknown keys"),
+        ({"name": "a", "price": 0.1, "noise": {"kind": "laplace"}}, "'kind' one of"),
+        ({"name": "a", "price": 0.1, "noise": {"kind": "gaussian", "sd": 1}}, "other fields"),
+    ],
+)
+def test_a_bad_sensor_dict_raises_a_named_error(value: Any, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        Sensor.from_dict(value)

@@ -18,8 +18,9 @@ draws from the same generator):
 * :class:`Gaussian`: the true observation plus Gaussian noise, one standard deviation
   for every feature or one per feature, rounded for integer spaces and clipped into the
   space (``Box`` observations);
-* :class:`Confusion`: for a ``Discrete`` observation, the reading is drawn from row
-  ``true`` of a row-stochastic matrix (``matrix[true][read]`` = P(read | true)); its
+* :class:`Confusion`: for a ``Discrete`` observation (or a one-hot state, as the
+  tabular envs show it), the reading is drawn from row ``true`` of a row-stochastic
+  matrix (``matrix[true][read]`` = P(read | true)); its
   matrix form (:meth:`NoiseModel.likelihood`) is what a Bayesian belief update uses.
 
 **When a step counts as measured.** A step whose action chose sensor ``s`` is a reading
@@ -48,7 +49,7 @@ Example:
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -218,7 +219,8 @@ class Gaussian(NoiseModel):
 
 @dataclass(frozen=True)
 class Confusion(NoiseModel):
-    """For a ``Discrete(n)`` observation: the reading is drawn from a confusion matrix.
+    """For a ``Discrete(n)`` observation, or a one-hot state (a 1-D ``Box`` of ``n``
+    entries, the tabular envs'): the reading is drawn from a confusion matrix.
 
     Args:
         matrix: ``n x n``, row-stochastic: ``matrix[true][read]`` is the probability of
@@ -267,15 +269,20 @@ class Confusion(NoiseModel):
         object.__setattr__(self, "_cdf", np.cumsum(np.array(values), axis=1))
 
     def check(self, space: spaces.Space[Any], sensor: str) -> None:
-        if not isinstance(space, spaces.Discrete):
+        size = len(self.matrix)
+        if isinstance(space, spaces.Discrete):
+            n = int(space.n)
+        elif isinstance(space, spaces.Box) and len(space.shape) == 1:
+            n = int(space.shape[0])  # a one-hot state (the tabular envs)
+        else:
             raise ValueError(
-                f"sensor {sensor!r}: Confusion noise needs a Discrete observation space; "
-                f"got {space}. Use Gaussian(...) for a Box observation, or Exact()."
+                f"sensor {sensor!r}: Confusion noise needs a Discrete or a one-hot (1-D "
+                f"Box) observation space; got {space}. Use Gaussian(...) or Exact()."
             )
-        if int(space.n) != len(self.matrix):
+        if n != size:
             raise ValueError(
-                f"sensor {sensor!r}: the Confusion matrix is {len(self.matrix)}x"
-                f"{len(self.matrix)}, but the observation space is {space} (n = {space.n})"
+                f"sensor {sensor!r}: the Confusion matrix is {size}x{size}, but the "
+                f"observation space {space} has {n} states"
             )
 
     def _pick(self, true_index: Any, u: Any) -> Any:
@@ -285,6 +292,11 @@ class Confusion(NoiseModel):
         return np.minimum(picked, len(self.matrix) - 1)
 
     def read(self, true_obs: Any, rng: np.random.Generator, space: spaces.Space[Any]) -> Any:
+        if isinstance(space, spaces.Box):  # one-hot: the state is the hot entry
+            picked = int(self._pick(int(np.argmax(true_obs)), rng.random()))
+            out = np.zeros(space.shape, space.dtype)
+            out[picked] = 1
+            return out
         assert isinstance(space, spaces.Discrete)
         start = int(space.start)
         return np.int64(start + int(self._pick(int(true_obs) - start, rng.random())))
@@ -295,9 +307,14 @@ class Confusion(NoiseModel):
         rngs: Sequence[np.random.Generator],
         space: spaces.Space[Any],
     ) -> npt.NDArray[Any]:
+        u = np.array([rng.random() for rng in rngs], np.float64)
+        if isinstance(space, spaces.Box):
+            picked = self._pick(np.argmax(true_obs, axis=1), u)
+            out: npt.NDArray[Any] = np.zeros(true_obs.shape, space.dtype)
+            out[np.arange(len(out)), picked] = 1
+            return out
         assert isinstance(space, spaces.Discrete)
         start = int(space.start)
-        u = np.array([rng.random() for rng in rngs], np.float64)
         picked = self._pick(np.asarray(true_obs, np.int64) - start, u)
         result: npt.NDArray[Any] = (picked + start).astype(np.int64)
         return result
@@ -308,6 +325,29 @@ class Confusion(NoiseModel):
                 f"the Confusion matrix is {len(self.matrix)}x{len(self.matrix)}, not {n}x{n}"
             )
         return np.array(self.matrix, np.float64)
+
+
+#: The noise models by ``kind``: the values of a sensor dict's ``noise["kind"]``.
+NOISE_MODELS: dict[str, type[NoiseModel]] = {m.kind: m for m in (Exact, Gaussian, Confusion)}
+
+
+def noise_from_dict(value: Mapping[str, Any]) -> NoiseModel:
+    """A noise model from its dict form (``{"kind": ..., <its fields>}``).
+
+    Example:
+        >>> noise_from_dict({"kind": "gaussian", "std": [0.1, 0.0]})
+        Gaussian(std=(0.1, 0.0))
+    """
+    if not isinstance(value, Mapping) or value.get("kind") not in NOISE_MODELS:
+        kinds = ", ".join(repr(k) for k in NOISE_MODELS)
+        raise ValueError(f"noise must be a dict with 'kind' one of {kinds}; got {value!r}")
+    fields = {k: v for k, v in value.items() if k != "kind"}
+    try:
+        return NOISE_MODELS[value["kind"]](**fields)
+    except TypeError:
+        raise ValueError(
+            f"noise {value['kind']!r} takes other fields; got {sorted(fields)}"
+        ) from None
 
 
 # ------------------------------------------------------------------ the sensor
@@ -382,10 +422,51 @@ class Sensor:
             )
         object.__setattr__(self, "reveals_reward", bool(self.reveals_reward))
 
+    def as_dict(self) -> dict[str, Any]:
+        """The sensor as plain JSON values (what :meth:`from_dict` reads back).
+
+        Example:
+            >>> Sensor("cheap", 0.1, Gaussian(0.2), features=[0]).as_dict()["noise"]
+            {'kind': 'gaussian', 'std': 0.2}
+        """
+        noise: dict[str, Any] = {"kind": self.noise.kind}
+        if isinstance(self.noise, Gaussian):
+            std = self.noise.std
+            noise["std"] = list(std) if isinstance(std, tuple) else std
+        elif isinstance(self.noise, Confusion):
+            noise["matrix"] = [list(row) for row in self.noise.matrix]
+        return {
+            "name": self.name,
+            "price": self.price,
+            "noise": noise,
+            "features": None if self.features is None else list(self.features),
+            "reveals_reward": self.reveals_reward,
+        }
+
+    @classmethod
+    def from_dict(cls, value: Mapping[str, Any]) -> Sensor:
+        """A sensor from its dict form (a track file's, or ``gym.make(sensors=[{...}])``'s).
+
+        Example:
+            >>> Sensor.from_dict({"name": "exact", "price": 0.5})
+            Sensor(name='exact', price=0.5, noise=Exact(), features=None, reveals_reward=True)
+        """
+        allowed = {"name", "price", "noise", "features", "reveals_reward"}
+        unknown = sorted(set(value) - allowed)
+        if unknown:
+            raise ValueError(f"a sensor dict takes {sorted(allowed)}; got unknown keys {unknown}")
+        if "name" not in value or "price" not in value:
+            raise ValueError(f"a sensor dict needs 'name' and 'price'; got {dict(value)!r}")
+        fields = dict(value)
+        if "noise" in fields:
+            fields["noise"] = noise_from_dict(fields["noise"])
+        return cls(**fields)
+
 
 def check_sensors(sensors: object) -> tuple[Sensor, ...]:
     """``sensors`` as a tuple of :class:`Sensor`, checked as a list (not yet against a space).
 
+    Entries may be :class:`Sensor` objects or their dict form (:meth:`Sensor.from_dict`).
     Raises ``ValueError`` naming ``sensors`` for no sensors (m = 0), an entry that is
     not a :class:`Sensor`, or two sensors with one name.
 
@@ -403,7 +484,7 @@ def check_sensors(sensors: object) -> tuple[Sensor, ...]:
     """
     if isinstance(sensors, (str, bytes, Sensor)) or not isinstance(sensors, Iterable):
         raise ValueError(f"sensors must be None or a list of Sensor objects; got {sensors!r}")
-    out = tuple(sensors)
+    out = tuple(Sensor.from_dict(s) if isinstance(s, Mapping) else s for s in sensors)
     if not out:
         raise ValueError(
             f"sensors must list at least one Sensor (m >= 1), or be None; got {sensors!r}"
