@@ -37,13 +37,15 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 import acnomdp_envs  # noqa: F401  (registers the ids)
 from acnomdp_envs.rules.sensors import Confusion, Sensor
 from acnomdp_envs.tabular import TabularMDP, solver_config
+from acnomdp_envs.tabular.sensor_agent import SensorOracleAgent
 from acnomdp_envs.tabular.sensor_evaluate import evaluate_sensors
-from acnomdp_envs.tabular.sensor_solver import SensorMeasurePolicy, solve_measure_sensors
+from acnomdp_envs.tabular.sensor_solver import solve_measure_sensors
 
 ENV_ID = "ACNOMDP-FrozenLake4x4-v0"
 SIDE = 4
@@ -137,45 +139,32 @@ def probe(kind: str, q: float, p_exact: float, p_blurry: float, args: Any) -> di
 
 def rollouts(
     kind: str, q: float, p_exact: float, p_blurry: float, horizon: int, episodes: int, seed: int
-) -> tuple[float, float]:
-    """Mean and standard error of the mixed lower policy's costed return over sampled
-    episodes of the tables (readings drawn from the confusion matrix, payments by the
-    payment rule's ``pay_choice``): an independent check of the exact value."""
+) -> tuple[float, float, float]:
+    """Mean and standard error of the mixed lower policy's costed return, and its mean
+    blurry readings, over episodes of ``gym.make(ENV_ID, sensors=...)`` (the wrapper's
+    noise and payments) played by :class:`SensorOracleAgent`, reset with seeds
+    ``seed + i``: an independent check of the exact value."""
     exact = Sensor("exact", p_exact)
     blurry = Sensor("blurry", p_blurry, Confusion(blurry_matrix(kind, q).tolist()))
     mdp, cfg = solver_config(ENV_ID, horizon=horizon, sensors=[exact, blurry])
-    assert cfg.time_limit is not None
-    policy = solve_measure_sensors(mdp, cfg).policy
-    assert isinstance(policy, SensorMeasurePolicy)
-    tree, A = policy.tree, mdp.n_actions
-    matrix = blurry_matrix(kind, q)
-    rule = cfg.payment
-    rng = np.random.default_rng(seed)
-    returns = []
-    for _ in range(episodes):
-        state = int(rng.choice(mdp.n_states, p=mdp.initial))
-        node, total = state, 0.0
-        for t in range(cfg.time_limit):
-            action = policy.act(t, node)
-            control, choice = action % A, action // A
-            rows = np.flatnonzero((mdp.src == state) & (mdp.act == control))
-            row = int(rng.choice(rows, p=mdp.prob[rows]))
-            state, reward = int(mdp.dst[row]), float(mdp.reward[row])
-            done = bool(mdp.terminated[row]) or t == cfg.time_limit - 1
-            intrinsic, extrinsic, _, _ = rule.pay_choice(reward, choice, done, 0.0)
-            total += intrinsic + extrinsic
-            if done:
-                break
-            if choice == 1:  # exact
-                node = state
-                continue
-            reading = -1 if choice == 0 else int(rng.choice(mdp.n_states, p=matrix[state]))
-            branch = tree.branch_of(choice, reading, float("nan"))
-            child = int(tree.child[node, control, branch])
-            node = child if child < tree.n_nodes else state  # else: a certain posterior
+    agent = SensorOracleAgent(solve_measure_sensors(mdp, cfg))
+    env = gym.make(ENV_ID, sensors=[exact, blurry])
+    returns, reads = [], []
+    for i in range(episodes):
+        obs, info = env.reset(seed=seed + i)
+        agent.reset(seed + i)
+        total, n, done = 0.0, 0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(agent.act(obs))
+            agent.observe(float(reward), terminated, truncated, info)
+            total += float(reward)
+            n += info.get("sensor") == "blurry"
+            done = terminated or truncated
         returns.append(total)
+        reads.append(n)
     values = np.array(returns)
-    return float(values.mean()), float(values.std(ddof=1) / np.sqrt(values.size))
+    se = float(values.std(ddof=1) / np.sqrt(values.size))
+    return float(values.mean()), se, float(np.mean(reads))
 
 
 def report(path: Path) -> None:
@@ -219,7 +208,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.rollouts:
         kind, q, pe, pb = args.kind[0], args.q[0], args.p_exact[0], args.p_blurry[0]
-        mean, se = rollouts(kind, q, pe, pb, args.horizon, args.rollouts, seed=20000)
+        mean, se, reads = rollouts(kind, q, pe, pb, args.horizon, args.rollouts, seed=20000)
         print(
             json.dumps(
                 {
@@ -230,6 +219,7 @@ def main(argv: list[str] | None = None) -> None:
                     "episodes": args.rollouts,
                     "mean": mean,
                     "se": se,
+                    "blurry_readings": reads,
                 }
             )
         )

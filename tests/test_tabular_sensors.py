@@ -274,7 +274,7 @@ def test_bad_sensor_settings_are_named() -> None:
     assert solve_measure_sensors(_tiny(), defer).value > 0.0  # the measure solver takes it
     with pytest.raises(ValueError, match="macro solver needs every sensor exact"):
         solve_macro_sensors(_tiny(), defer)
-    with pytest.raises(ValueError, match="Discrete\\(16\\)"):
+    with pytest.raises(ValueError, match="sensor 'x': the Confusion matrix is 1x1"):
         solver_config("ACNOMDP-FrozenLake4x4-v0", sensors=[Sensor("x", 0.1, Confusion(((1.0,),)))])
 
 
@@ -310,3 +310,51 @@ def test_probe_script_figures_are_consistent() -> None:
     assert row["exact_lower"] <= row["mixed_lower"] <= row["mixed_upper"]
     assert row["readings_exact"] > 0 and row["readings_blurry"] > 0
     assert row["passes"] == (row["margin_share"] >= probe.PASS_SHARE)
+
+
+# ----------------------------------------------------------------- end to end
+@pytest.mark.parametrize(
+    ("reward_mode", "cost_model", "reveals"),
+    [("withhold", "penalty", True), ("reveal", "bonus", False)],
+)
+def test_the_solved_policy_through_the_wrappers_earns_the_exact_value(
+    reward_mode: str, cost_model: str, reveals: bool
+) -> None:
+    """``gym.make(..., sensors=...)`` (the wrapper's noise, payments and observations)
+    played by the solver's policy: the mean costed return and the readings per sensor
+    match the exact figures (4 standard errors)."""
+    import gymnasium as gym
+
+    from acnomdp_envs.tabular.sensor_agent import SensorOracleAgent
+
+    env_id = "ACNOMDP-TrapChain-v0"
+    near = np.eye(10) * 0.6 + np.eye(10, k=1) * 0.2 + np.eye(10, k=-1) * 0.2
+    near[0, 0] = near[-1, -1] = 0.8
+    sensors = [
+        Sensor("exact", 0.05),
+        Sensor("blurry", 0.01, Confusion(near.tolist()), reveals_reward=reveals),
+    ]
+    kwargs = {"reward_mode": reward_mode, "cost_model": cost_model, "cost": 0.05}
+    mdp, cfg = solver_config(env_id, horizon=2, sensors=sensors, **kwargs)
+    solution = solve_measure_sensors(mdp, cfg)
+    stats = evaluate_sensors(mdp, cfg, solution.policy)  # type: ignore[arg-type]
+    assert stats["readings/blurry"] > 0.5  # the noisy sensor is used
+    env = gym.make(env_id, sensors=sensors, **kwargs)
+    agent = SensorOracleAgent(solution)
+    returns, blurry = [], []
+    for seed in range(800):
+        obs, info = env.reset(seed=seed)
+        agent.reset(seed)
+        total, reads, done = 0.0, 0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(agent.act(obs))
+            agent.observe(float(reward), terminated, truncated, info)
+            total += float(reward)
+            reads += info.get("sensor") == "blurry"
+            done = terminated or truncated
+        returns.append(total)
+        blurry.append(reads)
+    se = np.std(returns, ddof=1) / np.sqrt(len(returns))
+    assert abs(np.mean(returns) - solution.value) <= 4 * se + 1e-9
+    se_reads = np.std(blurry, ddof=1) / np.sqrt(len(blurry))
+    assert abs(np.mean(blurry) - stats["readings/blurry"]) <= 4 * se_reads + 1e-9

@@ -64,10 +64,10 @@ def solver_config(
     """The tables and :class:`SolverConfig` of ``gym.make(env_id, **env_kwargs)``.
 
     ``sensors`` (a list of :class:`~acnomdp_envs.rules.sensors.Sensor`, ``Exact`` or a
-    ``Confusion`` over the states) are checked against the tables here, so a bad list
-    fails at once with the sensor's name; ``macro_horizon`` caps the macro interface's
-    consecutive noisy decisions. (They are the solver's: they are not passed to
-    ``gym.make``.)
+    ``Confusion`` over the states) are passed to ``gym.make`` (so the figures are those
+    of the env made with them; ``env_kwargs["sensors"]`` works too) and checked against
+    the tables, so a bad list fails at once with the sensor's name; ``macro_horizon``
+    caps the macro interface's consecutive noisy decisions.
 
     Example:
         >>> import acnomdp_envs
@@ -79,15 +79,18 @@ def solver_config(
         >>> solver_config("ACNOMDP-TrapChain-v0", sensors=[blur])  # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
-        ValueError: sensor 'x': the Confusion matrix is 1x1, but the observation space is ...
+        ValueError: sensor 'x': the Confusion matrix is 1x1, but the observation ...
     """
     env_kwargs.pop("interface", None)
-    env = gym.make(env_id, **env_kwargs)
+    make_kwargs = env_kwargs if sensors is None else {**env_kwargs, "sensors": list(sensors)}
+    env = gym.make(env_id, **make_kwargs)
     try:
         config = env.get_wrapper_attr("config")
         mdp = tables_from_env(env.unwrapped)
     finally:
         env.close()
+    if sensors is None:  # the env's own (a track's env_kwargs may name them)
+        sensors = getattr(config, "sensors", None)
     sticky = float(getattr(config, "sticky_actions", 0.0))
     if sticky:
         raise ValueError(

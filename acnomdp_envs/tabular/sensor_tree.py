@@ -44,7 +44,8 @@ class SensorTree:
         branches: The ``B`` branches (grouped by choice, choice 0 first).
         branch_choice: ``(B,)``, each branch's choice.
         collapsed: Noisy readings with a certain posterior: ``node``, ``control``,
-            ``choice``, ``state`` and ``mass`` (its probability), each ``(n,)``.
+            ``choice``, ``branch``, ``state`` and ``mass`` (its probability), each
+            ``(n,)``.
     """
 
     root: np.ndarray
@@ -110,7 +111,7 @@ def build_sensor_tree(
     children: list[np.ndarray] = []
     count = S
     level_start = 0
-    folded: list[tuple[np.ndarray, int, int, np.ndarray, np.ndarray]] = []
+    folded: list[tuple[np.ndarray, int, int, int, np.ndarray, np.ndarray]] = []
     for _ in range(depth):
         bel, dp, dn, root = bels[-1], dposs[-1], dnegs[-1], roots[-1]
         child = np.full((bel.shape[0], A, B), -1, np.int64)
@@ -127,6 +128,7 @@ def build_sensor_tree(
                             level_start + rows,
                             a,
                             branch.choice,
+                            b,
                             np.argmax(b2[rows], axis=1),
                             b2[rows].sum(axis=1),
                         )
@@ -169,23 +171,18 @@ def build_sensor_tree(
 
 
 def _collapsed(
-    folded: list[tuple[np.ndarray, int, int, np.ndarray, np.ndarray]],
+    folded: list[tuple[np.ndarray, int, int, int, np.ndarray, np.ndarray]],
 ) -> dict[str, np.ndarray]:
     """The collapsed entries as flat arrays (see :class:`SensorTree`)."""
     parts = [f for f in folded if f[0].size]
+    names = ("node", "control", "choice", "branch", "state", "mass")
     if not parts:
-        empty = np.zeros(0, np.int64)
-        return {
-            "node": empty,
-            "control": empty,
-            "choice": empty,
-            "state": empty,
-            "mass": np.zeros(0),
-        }
+        return {n: np.zeros(0, np.float64 if n == "mass" else np.int64) for n in names}
     return {
         "node": np.concatenate([f[0] for f in parts]).astype(np.int64),
         "control": np.concatenate([np.full(f[0].size, f[1], np.int64) for f in parts]),
         "choice": np.concatenate([np.full(f[0].size, f[2], np.int64) for f in parts]),
-        "state": np.concatenate([f[3] for f in parts]).astype(np.int64),
-        "mass": np.concatenate([f[4] for f in parts]),
+        "branch": np.concatenate([np.full(f[0].size, f[3], np.int64) for f in parts]),
+        "state": np.concatenate([f[4] for f in parts]).astype(np.int64),
+        "mass": np.concatenate([f[5] for f in parts]),
     }
