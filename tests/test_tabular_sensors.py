@@ -358,3 +358,25 @@ def test_the_solved_policy_through_the_wrappers_earns_the_exact_value(
     assert abs(np.mean(returns) - solution.value) <= 4 * se + 1e-9
     se_reads = np.std(blurry, ddof=1) / np.sqrt(len(blurry))
     assert abs(np.mean(blurry) - stats["readings/blurry"]) <= 4 * se_reads + 1e-9
+
+
+def test_reference_values_name_an_oracle_that_plays_the_same_policy() -> None:
+    """The ``oracle`` entry is JSON and builds (by the agent protocol's kwargs) an agent
+    playing exactly the solved lower policy."""
+    import json
+
+    import gymnasium as gym
+
+    from acnomdp_envs.tabular.sensor_agent import SensorOracleAgent
+
+    env_id = "ACNOMDP-TrapChain-v0"
+    sensors = [Sensor("exact", 0.05), Sensor("cheap", 0.02, reveals_reward=False)]
+    ref = json.loads(json.dumps(reference_values(env_id, horizon=2, sensors=sensors)))
+    oracle = ref["oracle"]["measure"]
+    assert oracle["agent"] == "acnomdp_envs.tabular.sensor_agent:SensorOracleAgent"
+    env = gym.make(env_id, **oracle["agent_kwargs"]["env_kwargs"])
+    agent = SensorOracleAgent(env.observation_space, env.action_space, **oracle["agent_kwargs"])
+    mdp, cfg = solver_config(env_id, horizon=2, sensors=sensors)
+    solved = solve_measure_sensors(mdp, cfg)
+    assert np.array_equal(agent.policy.action, solved.policy.action)  # type: ignore[union-attr]
+    assert ref["measure"]["lower"] == solved.value

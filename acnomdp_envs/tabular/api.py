@@ -31,6 +31,7 @@ from acnomdp_envs.tabular.solver import Solution, clairvoyant_value, solve_macro
 DEFAULT_HORIZON = 4
 ORACLE_AGENT = "acnomdp_envs.tabular.agent:OracleAgent"
 MACRO_ORACLE_AGENT = "acnomdp_envs.tabular.agent:MacroOracleAgent"
+SENSOR_ORACLE_AGENT = "acnomdp_envs.tabular.sensor_agent:SensorOracleAgent"
 
 
 @dataclass(frozen=True)
@@ -298,9 +299,11 @@ def reference_values_with_sensors(
       noisy decisions; ``value`` is its ``lower``; with exact sensors only both are the
       exact semi-MDP optimum);
     * ``always_measure`` (with an exact sensor): the optimum reading every step exactly;
-    * ``sensors``: each sensor's name, price, noise kind and ``reveals_reward``.
+    * ``sensors``: each sensor's name, price, noise kind and ``reveals_reward``;
+    * ``oracle.measure``: the agent that plays the measure lower policy
+      (:class:`~acnomdp_envs.tabular.sensor_agent.SensorOracleAgent`) and its kwargs.
 
-    No oracle agent or clairvoyant bound yet with sensors.
+    No macro oracle and no clairvoyant bound yet with sensors.
 
     Example:
         >>> import acnomdp_envs
@@ -335,6 +338,11 @@ def reference_values_with_sensors(
         gap=_gap(macro_lower.value, macro_upper.value),
         nodes=float(macro_lower.policy.tree.n_nodes),  # type: ignore[union-attr]
     )
+    agent_kwargs = {
+        "env_id": env_id,
+        "env_kwargs": {**(env_kwargs or {}), "sensors": [s.as_dict() for s in cfg.sensors or ()]},
+        "horizon": cfg.horizon,
+    }
     out: dict[str, Any] = {
         "env_id": env_id,
         "env_kwargs": env_kwargs or {},
@@ -348,6 +356,7 @@ def reference_values_with_sensors(
         "sensors": _describe(cfg.sensors or ()),
         "measure": measure,
         "macro": macro,
+        "oracle": {"measure": {"agent": SENSOR_ORACLE_AGENT, "agent_kwargs": agent_kwargs}},
     }
     if st.exact_choices:
         always_cfg = cfg.with_changes(horizon=0)

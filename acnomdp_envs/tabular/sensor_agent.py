@@ -32,11 +32,34 @@ import numpy as np
 from acnomdp_envs.tabular.sensor_solver import SensorMeasurePolicy
 from acnomdp_envs.tabular.solver import Solution
 
+#: Solutions by (env_id, env_kwargs, horizon), solved once per process.
+_SOLVED: dict[str, Solution] = {}
+
+
+def solve_for_agent(env_id: str, env_kwargs: dict[str, Any], horizon: int | None) -> Solution:
+    """The capped measure solution of ``gym.make(env_id, **env_kwargs)`` (with its
+    ``sensors``), cached per arguments."""
+    from acnomdp_envs.tabular.api import solver_config
+    from acnomdp_envs.tabular.sensor_solver import solve_measure_sensors
+
+    key = repr((env_id, sorted(env_kwargs.items()), horizon))
+    if key not in _SOLVED:
+        mdp, cfg = solver_config(env_id, horizon, **env_kwargs)
+        if cfg.sensors is None:
+            raise ValueError(f"env_kwargs must give sensors for {env_id!r}; got {env_kwargs!r}")
+        _SOLVED[key] = solve_measure_sensors(mdp, cfg)
+    return _SOLVED[key]
+
 
 class SensorOracleAgent:
-    """Plays ``solution`` (a measure-interface solution with sensors), flat actions.
+    """Plays a measure-interface solution with sensors, flat actions (the leaderboard's
+    agent protocol: ``interface``, ``action_encoding``, ``reset``, ``act``, ``observe``).
 
     Args:
+        observation_space, action_space: The env's spaces (protocol; unused).
+        env_id, env_kwargs, horizon: Solve ``gym.make(env_id, **env_kwargs)`` (its
+            ``sensors`` among the kwargs, in either form) with the cap ``horizon`` when
+            no ``solution`` is given.
         solution: From :func:`~acnomdp_envs.tabular.sensor_solver.solve_measure_sensors`
             (the lower bound's: the upper bound's free reveals are no moves of the env).
     """
@@ -44,7 +67,22 @@ class SensorOracleAgent:
     interface = "measure"
     action_encoding = "flat"
 
-    def __init__(self, solution: Solution) -> None:
+    def __init__(
+        self,
+        observation_space: Any = None,
+        action_space: Any = None,
+        *,
+        env_id: str | None = None,
+        env_kwargs: dict[str, Any] | None = None,
+        horizon: int | None = None,
+        solution: Solution | None = None,
+    ) -> None:
+        if isinstance(observation_space, Solution):  # SensorOracleAgent(solution)
+            solution, observation_space = observation_space, None
+        if solution is None:
+            if env_id is None:
+                raise ValueError("env_id must be given when no solution is")
+            solution = solve_for_agent(env_id, dict(env_kwargs or {}), horizon)
         if not isinstance(solution.policy, SensorMeasurePolicy):
             raise ValueError("solution must be a measure-interface solution with sensors")
         self.policy: SensorMeasurePolicy = solution.policy
