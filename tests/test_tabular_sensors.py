@@ -29,7 +29,7 @@ from acnomdp_envs.tabular import (
 )
 from acnomdp_envs.tabular.sensor_evaluate import evaluate_sensors
 from acnomdp_envs.tabular.sensor_macro import solve_macro_sensors
-from acnomdp_envs.tabular.sensor_solver import solve_measure_sensors
+from acnomdp_envs.tabular.sensor_solver import clairvoyant_sensors_value, solve_measure_sensors
 from acnomdp_envs.tabular.sensors import sensor_tables
 from tests.tabular_brute_force import random_mdp, sensor_macro_optimum, sensor_measure_optimum
 
@@ -78,6 +78,8 @@ def test_sensor_solver_equals_brute_force(seed: int, mode: str, model: str, cost
         "max_repeat": 2,
     }
     uncapped = sensor_measure_optimum(P, initial, base, specs, None)
+    free = SolverConfig(sensors=sensors, **base)  # type: ignore[arg-type]
+    assert clairvoyant_sensors_value(mdp, free) >= uncapped - TOL
     macro_uncapped = (
         None if mode == "defer" else sensor_macro_optimum(P, initial, base, specs, None)
     )
@@ -191,6 +193,7 @@ def test_reference_values_with_a_cheap_noisy_sensor() -> None:
     assert m["lower"] > alone["measure"]["lower"] + 1e-6
     assert ref["macro"]["lower"] <= ref["macro"]["upper"]
     assert ref["always_measure"]["value"] <= m["lower"]
+    assert m["upper"] <= ref["clairvoyant"]["measure"]
 
 
 # ----------------------------------------------------------------- properties

@@ -23,7 +23,7 @@ from acnomdp_envs.tabular.evaluate import evaluate
 from acnomdp_envs.tabular.mdp import TabularMDP, tables_from_env
 from acnomdp_envs.tabular.sensor_evaluate import evaluate_sensors
 from acnomdp_envs.tabular.sensor_macro import solve_macro_sensors
-from acnomdp_envs.tabular.sensor_solver import solve_measure_sensors
+from acnomdp_envs.tabular.sensor_solver import clairvoyant_sensors_value, solve_measure_sensors
 from acnomdp_envs.tabular.sensors import sensor_tables
 from acnomdp_envs.tabular.solver import Solution, clairvoyant_value, solve_macro, solve_measure
 
@@ -300,10 +300,12 @@ def reference_values_with_sensors(
       exact semi-MDP optimum);
     * ``always_measure`` (with an exact sensor): the optimum reading every step exactly;
     * ``sensors``: each sensor's name, price, noise kind and ``reveals_reward``;
+    * ``clairvoyant.measure``: the optimum when the state is free every step (each
+      step still chooses and pays a choice);
     * ``oracle.measure``: the agent that plays the measure lower policy
       (:class:`~acnomdp_envs.tabular.sensor_agent.SensorOracleAgent`) and its kwargs.
 
-    No macro oracle and no clairvoyant bound yet with sensors.
+    No macro oracle and no macro clairvoyant bound yet with sensors.
 
     Example:
         >>> import acnomdp_envs
@@ -356,6 +358,7 @@ def reference_values_with_sensors(
         "sensors": _describe(cfg.sensors or ()),
         "measure": measure,
         "macro": macro,
+        "clairvoyant": {"measure": clairvoyant_sensors_value(mdp, cfg)},
         "oracle": {"measure": {"agent": SENSOR_ORACLE_AGENT, "agent_kwargs": agent_kwargs}},
     }
     if st.exact_choices:

@@ -203,3 +203,54 @@ def solve_measure_sensors(mdp: TabularMDP, cfg: SolverConfig, bound: Bound = "lo
         solve_s=time.perf_counter() - start,
         nbytes=tree.nbytes + policy.nbytes + 8 * 3 * M1 * N * A,
     )
+
+
+def clairvoyant_sensors_value(mdp: TabularMDP, cfg: SolverConfig) -> float:
+    """The measure interface's optimum with sensors when the state is shown for free at
+    every step; each step still chooses, and pays for, a choice ``0..m`` (which decides
+    how its reward is paid). An upper bound on the measure interface's optimum. With
+    ``"defer"`` a held reward is credited as in
+    :func:`~acnomdp_envs.tabular.solver.clairvoyant_value` (exact when ``gamma = 1``).
+
+    Example:
+        >>> import gymnasium as gym
+        >>> from acnomdp_envs.rules.sensors import Sensor
+        >>> from acnomdp_envs.tabular.mdp import tables_from_env
+        >>> from acnomdp_envs.tabular.solver import clairvoyant_value
+        >>> mdp = tables_from_env(gym.make("FrozenLake-v1"))
+        >>> cfg = SolverConfig(0.01, "penalty", discount=0.99, time_limit=100)
+        >>> one = cfg.with_changes(sensors=(Sensor("exact", 0.01),))
+        >>> bool(abs(clairvoyant_sensors_value(mdp, one) - clairvoyant_value(mdp, cfg)) < 1e-12)
+        True
+    """
+    st = sensor_tables(mdp, cfg)
+    S, g = mdp.n_states, cfg.discount
+    tab = mdp.reward_tables()
+    alive = mdp.alive
+    mode = cfg.unmeasured_rule
+    T = cfg.time_limit if cfg.time_limit is not None else MAX_ITERATIONS
+    stationary = cfg.time_limit is None
+    rpos = tab["rpos_alive"].sum(axis=2).T
+    rneg = tab["rneg_alive"].sum(axis=2).T
+    hidden = tab["r_end"] + (mode.paid_share * tab["r_alive"] if mode.reveals else 0.0)
+    v = np.zeros(S)
+    for it in range(T):
+        t = T - 1 - it
+        if not stationary and t == T - 1:
+            v_new = (st.intrinsic.max() + tab["r_all"]).max(axis=1)
+        else:
+            cont = g * np.einsum("ast,t->sa", alive, v)
+            held = 0.0
+            if mode.holds:
+                late = 1.0 if g == 1.0 else (0.0 if stationary else g ** (T - 1 - t))
+                held = mode.held_share * (g * rpos + late * rneg)
+            best = np.full((S, mdp.n_actions), -np.inf)
+            for c in range(st.m + 1):
+                paid = tab["r_all"] if st.reveals[c] else hidden + held
+                best = np.maximum(best, st.intrinsic[c] + paid + cont)
+            v_new = best.max(axis=1)
+        done = stationary and bool(np.max(np.abs(v_new - v)) <= cfg.tol * (1.0 - cfg.discount))
+        v = v_new
+        if done:
+            break
+    return float(mdp.initial @ v)
