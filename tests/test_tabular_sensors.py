@@ -241,7 +241,11 @@ def _tiny() -> TabularMDP:
     ("sensors", "mode", "match"),
     [
         ([Sensor("big", 0.1, Confusion(np.eye(3).tolist()))], "withhold", "'big'.*3x3.*Discrete"),
-        ([Sensor("gauss", 0.1, Gaussian(0.5))], "withhold", "'gauss'.*Gaussian noise needs a Box"),
+        (
+            [Sensor("gauss", 0.1, Gaussian(0.5))],
+            "withhold",
+            "'gauss'.*must be Exact\\(\\) or a Confusion",
+        ),
         ([Sensor("f", 0.1, features=(1,))], "withhold", "'f'.*feature 1"),
         (
             [Sensor("e", 0.1), Sensor("n", 0.05, Confusion(((0.9, 0.1), (0.1, 0.9))))],

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
-from acnomdp_envs.rules.sensors import Exact, Sensor, SensorSuite
+from acnomdp_envs.rules.sensors import Confusion, Exact, Sensor, SensorSuite
 from acnomdp_envs.tabular.config import SolverConfig
 from acnomdp_envs.tabular.mdp import TabularMDP
 
@@ -80,6 +80,13 @@ def sensor_tables(mdp: TabularMDP, cfg: SolverConfig) -> SensorTables:
     """``cfg.sensors`` checked against the tables (one exact sensor priced ``cost`` when
     ``None``); ``ValueError`` naming the sensor for a noise the states cannot carry."""
     sensors = cfg.sensors if cfg.sensors is not None else (Sensor("measure", cfg.cost),)
+    for sensor in sensors:
+        if not isinstance(sensor.noise, (Exact, Confusion)):
+            raise ValueError(
+                f"sensor {sensor.name!r}: the tabular solver reads the state, a "
+                f"Discrete({mdp.n_states}) observation: its noise must be Exact() or a "
+                f"Confusion matrix over the states; got {sensor.noise!r}"
+            )
     suite = SensorSuite(sensors, spaces.Discrete(mdp.n_states))
     rule = cfg.payment
     exact = [False]
