@@ -75,8 +75,8 @@ class DMSOA(DQNAgent):
             self.q = self.values["q"]
         else:
             self.values = {
-                "q_c": DoubleQ(self._net(self.n_controls), cfg, self.device),
-                "q_m": DoubleQ(self._net(self.max_repeat, self.n_controls), cfg, self.device),
+                "q_c": self._value("q_c", self._net(self.n_controls)),
+                "q_m": self._value("q_m", self._net(self.max_repeat, self.n_controls)),
             }
             self.q_c, self.q_m = self.values["q_c"], self.values["q_m"]
         self._eye = torch.eye(self.n_controls, device=self.device)
@@ -129,7 +129,7 @@ class DMSOA(DQNAgent):
     def learn(self, batch: Batch) -> tuple[np.ndarray, float]:
         """One step of ``Q_c`` and one of ``Q_m``; priority: the mean of both ``|td|``."""
         obs, actions, returns, discounts, next_obs, weights = self._batch(batch)
-        controls, k_index = actions[:, :1], actions[:, 1:]
+        controls, k_index = actions[..., :1], actions[..., 1:]  # (B, 1) or (seeds, B, 1)
         if self.cfg.shared_torso:
             return self._learn_shared(obs, controls, k_index, returns, discounts, next_obs, weights)
         td_c, loss_c, next_controls = self.q_c.td_update(
@@ -142,8 +142,8 @@ class DMSOA(DQNAgent):
             discounts,
             next_obs,
             weights,
-            self._eye[controls[:, 0]],
-            self._eye[next_controls[:, 0]],
+            self._eye[controls[..., 0]],
+            self._eye[next_controls[..., 0]],
         )
         return (0.5 * (td_c + td_m)).cpu().numpy(), loss_c + loss_m
 

@@ -72,25 +72,38 @@ class DoubleQ:
         cond: torch.Tensor | None = None,
         next_cond: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, float, torch.Tensor]:
-        """One gradient step; returns ``(|td|, loss, online argmax at o')``."""
-        n = obs.shape[0]
-        if getattr(self.online, "is_image", False):  # compute-bound: no backward through o'
+        """One gradient step; returns ``(|td|, loss, online argmax at o')``.
+
+        Vector observations may carry a leading seed axis (``(seeds, B, d)``, actions
+        ``(seeds, B, 1)``): every reduction is over the last axes, so the same step
+        serves :class:`~baselines.stacked.StackedDoubleQ`.
+        """
+        # compute-bound (images, stacked seeds): no backward through o'
+        if getattr(self.online, "is_image", False) or getattr(self.online, "stacked", False):
             q_all = self.online(obs, cond)
             with torch.no_grad():
                 q_next_online = self.online(next_obs, next_cond)
         else:  # overhead-bound: one online forward over (o, o'), o' read without grad
-            both_cond = None if cond is None or next_cond is None else torch.cat((cond, next_cond))
-            q_both = self.online(torch.cat((obs, next_obs)), both_cond)
-            q_all, q_next_online = q_both[:n], q_both[n:].detach()
-        q = q_all.gather(1, actions).squeeze(1)
+            # dim -2 is the batch of vectors: (B, d), or (seeds, B, d) for a StackedDoubleQ
+            n = obs.shape[-2]
+            both_cond = (
+                None if cond is None or next_cond is None else torch.cat((cond, next_cond), -2)
+            )
+            q_both = self.online(torch.cat((obs, next_obs), -2), both_cond)
+            q_all, q_next_online = q_both[..., :n, :], q_both[..., n:, :].detach()
+        q = q_all.gather(-1, actions).squeeze(-1)
         with torch.no_grad():
-            next_actions = q_next_online.argmax(1, keepdim=True)
-            next_q = self.target(next_obs, next_cond).gather(1, next_actions).squeeze(1)
+            next_actions = q_next_online.argmax(-1, keepdim=True)
+            next_q = self.target(next_obs, next_cond).gather(-1, next_actions).squeeze(-1)
             y = returns + discounts * next_q
         td = y - q
         loss = self.loss(q, y, weights)
         self.apply(loss)
-        return td.detach().abs(), float(loss.detach()), next_actions
+        return td.detach().abs(), self.loss_value(loss), next_actions
+
+    def loss_value(self, loss: torch.Tensor) -> Any:
+        """The loss as reported to the trainer (a float; one per seed when stacked)."""
+        return float(loss.detach())
 
     def loss(self, q: torch.Tensor, y: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
         """The IS-weighted loss of values ``q`` against targets ``y`` (MSE or Huber)."""
@@ -153,6 +166,9 @@ class DQNAgent:
     interface: ClassVar[str]
     action_encoding = "flat"
     value_names: ClassVar[tuple[str, ...]]
+    #: The class name the saved weights carry (default: this class's; a training-only
+    #: subclass saves weights its parent loads).
+    weights_name: ClassVar[str | None] = None
 
     def __init__(
         self,
@@ -186,6 +202,11 @@ class DQNAgent:
             self.observation_space, self.cfg.frame_stack, flag_column=self.flag_column
         )
         self.values: dict[str, DoubleQ] = {}
+
+    def _value(self, name: str, make_net: Callable[[], nn.Module]) -> DoubleQ:
+        """The value function ``name`` (a fresh :class:`DoubleQ`; a stacked agent
+        builds a :class:`~baselines.stacked.StackedDoubleQ` of its members' instead)."""
+        return DoubleQ(make_net, self.cfg, self.device)
 
     def _net(self, n_actions: int, n_cond: int = 0) -> Callable[[], QNetwork]:
         shape, cfg = self.pipeline.shape, self.cfg
@@ -251,7 +272,7 @@ class DQNAgent:
         """Save the online networks and the settings (small: no optimiser, no target)."""
         torch.save(
             {
-                "agent": type(self).__name__,
+                "agent": self.weights_name or type(self).__name__,
                 "dqn_config": to_dict(self.cfg),
                 "meta": self._meta(),
                 "online": {k: v.online.state_dict() for k, v in self.values.items()},

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from baselines.dqn import DoubleQ, DQNAgent
+from baselines.dqn import DQNAgent
 from baselines.replay import Batch
 
 
@@ -38,7 +38,7 @@ class OSMBOA(DQNAgent):
     def _build(self) -> None:
         super()._build()
         self.n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
-        self.values = {"q": DoubleQ(self._net(self.n_actions), self.cfg, self.device)}
+        self.values = {"q": self._value("q", self._net(self.n_actions))}
         self.q = self.values["q"]
 
     def greedy(self, x: np.ndarray) -> int:

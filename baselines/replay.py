@@ -472,3 +472,136 @@ class NStepAccumulator:
     def clear(self) -> None:
         """Drop pending transitions (the trainer flushes at every episode end)."""
         self.pending.clear()
+
+
+class ReplayGroup:
+    """The replays of ``N`` seeds sampled and re-prioritised in one vectorised step.
+
+    Each seed keeps its own :class:`ReplayBuffer` (its frames, transitions, RNG): the
+    trainer stores into it exactly as a single run does. The group puts the buffers'
+    sum trees into one ``(N, 2 * leaves)`` array (each buffer's tree becomes a view of
+    its row), so the tree walks of :meth:`sample` and :meth:`update_priorities` run
+    for all seeds at once. Each seed's draw uses its own RNG with the same calls as
+    :meth:`ReplayBuffer.sample`, so for equal priorities a seed samples what it would
+    sample alone.
+
+    Example:
+        >>> import numpy as np
+        >>> bufs = [ReplayBuffer(8, (2,), np.float32, 1, np.random.default_rng(s)) for s in (0, 1)]
+        >>> for buf in bufs:
+        ...     ids = [buf.observe(np.full(2, t), first=t == 0) for t in range(4)]
+        ...     for t in range(3):
+        ...         buf.add(ids[t], np.array([t % 2]), 1.0, 0.99, ids[t + 1])
+        >>> group = ReplayGroup(bufs)
+        >>> batch = group.sample(np.array([True, True]), 4, np.array([0.4, 0.4]))
+        >>> batch.obs.shape, batch.indices.shape
+        ((2, 4, 2), (2, 4))
+        >>> alone = ReplayBuffer(8, (2,), np.float32, 1, np.random.default_rng(1))
+        >>> ids = [alone.observe(np.full(2, t), first=t == 0) for t in range(4)]
+        >>> for t in range(3):
+        ...     alone.add(ids[t], np.array([t % 2]), 1.0, 0.99, ids[t + 1])
+        >>> bool((alone.sample(4, 0.4).indices == batch.indices[1]).all())
+        True
+    """
+
+    def __init__(self, buffers: list[ReplayBuffer]) -> None:
+        if not buffers:
+            raise ValueError("a ReplayGroup needs at least one buffer")
+        first = buffers[0]
+        if any(b.capacity != first.capacity or b.prioritized != first.prioritized for b in buffers):
+            raise ValueError("the buffers of a ReplayGroup must share capacity and prioritization")
+        self.buffers = buffers
+        self.prioritized = first.prioritized
+        self.n = len(buffers)
+        self.sums = self.mins = np.zeros((0, 0))
+        self.leaves = self.depth = 0
+        if self.prioritized:
+            trees = [b.tree for b in buffers]
+            assert all(t is not None for t in trees)
+            self.leaves, self.depth = trees[0].size, trees[0].depth  # type: ignore[union-attr]
+            self.sums = np.stack([t.sums for t in trees])  # type: ignore[union-attr]
+            self.mins = np.stack([t.mins for t in trees])  # type: ignore[union-attr]
+            for i, t in enumerate(trees):
+                t.sums, t.mins = self.sums[i], self.mins[i]  # type: ignore[union-attr]
+        self.row_offset = np.arange(self.n, dtype=np.int64)[:, None] * (2 * self.leaves)
+
+    def _find(self, rows: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:meth:`SumTree.find` for every row of ``u`` in tree ``rows``."""
+        sums = self.sums.reshape(-1)
+        base = self.row_offset[rows]
+        j = np.ones(u.shape, dtype=np.int64)
+        for _ in range(self.depth):
+            left = 2 * j
+            left_sum = sums[left + base]
+            right = u > left_sum
+            u = np.where(right, u - left_sum, u)
+            j = left + right
+        capacity = self.buffers[0].capacity
+        found: np.ndarray = np.minimum(j - self.leaves, capacity - 1)
+        return found
+
+    def sample(self, rows: np.ndarray, batch_size: int, beta: np.ndarray) -> Batch:
+        """A ``(N, batch_size, ...)`` batch: the seeds in ``rows`` (bool, ``N``) sample
+        their buffers at their ``beta``; the other rows are zeros (index 0, weight 0)."""
+        picked = np.flatnonzero(rows)
+        sizes = np.array([len(self.buffers[i]) for i in picked], dtype=np.int64)
+        if (sizes == 0).any():
+            raise ValueError("cannot sample from an empty replay buffer")
+        idx = np.zeros((self.n, batch_size), dtype=np.int64)
+        weights = np.zeros((self.n, batch_size), dtype=np.float32)
+        if not self.prioritized:
+            for i, size in zip(picked, sizes, strict=True):
+                idx[i] = self.buffers[i].rng.integers(0, size, size=batch_size)
+                weights[i] = 1.0
+        elif len(picked):
+            draws = np.stack([self.buffers[i].rng.random(batch_size) for i in picked])
+            total = self.sums[picked, 1][:, None]
+            u = (np.arange(batch_size) + draws) * (total / batch_size)
+            found = self._find(picked, u)
+            p = self.sums[picked[:, None], found + self.leaves] / total
+            p_min = self.mins[picked, 1][:, None] / total
+            n = sizes[:, None]
+            b = np.asarray(beta, dtype=np.float64)[picked][:, None]
+            weights[picked] = ((n * p) ** -b / (n * p_min) ** -b).astype(np.float32)
+            idx[picked] = found
+        return self._gather(picked, idx, weights)
+
+    def _gather(self, picked: np.ndarray, idx: np.ndarray, weights: np.ndarray) -> Batch:
+        first = self.buffers[0]
+        obs = np.zeros((self.n, idx.shape[1], *first.obs_shape), dtype=first.frames.dtype)
+        next_obs = np.zeros_like(obs)
+        actions = np.zeros((self.n, idx.shape[1], first.actions.shape[1]), dtype=np.int64)
+        returns = np.zeros(idx.shape, dtype=np.float32)
+        discounts = np.zeros(idx.shape, dtype=np.float32)
+        for i in picked:
+            buf, rows = self.buffers[i], idx[i]
+            obs[i] = buf._stacks(buf.obs_id[rows])
+            next_obs[i] = buf._stacks(buf.next_id[rows])
+            actions[i] = buf.actions[rows]
+            returns[i] = buf.returns[rows]
+            discounts[i] = buf.discounts[rows]
+        return Batch(idx, obs, actions, returns, discounts, next_obs, weights)
+
+    def update_priorities(self, rows: np.ndarray, indices: np.ndarray, td_abs: np.ndarray) -> None:
+        """:meth:`ReplayBuffer.update_priorities` of the seeds in ``rows`` at once."""
+        if not self.prioritized:
+            return
+        picked = np.flatnonzero(rows)
+        if not len(picked):
+            return
+        eps, alpha = self.buffers[0].eps, self.buffers[0].alpha
+        priorities = np.asarray(td_abs, dtype=np.float64)[picked] + eps
+        for i, row_max in zip(picked, priorities.max(axis=1), strict=True):
+            buf = self.buffers[i]
+            buf.max_priority = max(buf.max_priority, float(row_max))
+        values = priorities**alpha
+        base = self.row_offset[picked]
+        sums, mins = self.sums.reshape(-1), self.mins.reshape(-1)
+        j = np.asarray(indices, dtype=np.int64)[picked] + self.leaves
+        sums[j + base] = values
+        mins[j + base] = values
+        for _ in range(self.depth):
+            j >>= 1
+            left = 2 * j + base
+            sums[j + base] = sums[left] + sums[left + 1]
+            mins[j + base] = np.minimum(mins[left], mins[left + 1])

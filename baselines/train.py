@@ -32,6 +32,7 @@ Output (``--out-dir``, default ``runs/<env>/<agent>/seed<N>``):
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import random
@@ -105,14 +106,16 @@ def make_env(run: RunConfig) -> gym.Env[Any, Any]:
     return gym.make(run.env_id, **kwargs)
 
 
-def make_agent(run: RunConfig, dqn: DQNConfig, env: gym.Env[Any, Any]) -> DQNAgent:
-    """The learner for ``run`` on ``env``'s spaces."""
+def make_agent(
+    run: RunConfig, dqn: DQNConfig, env: gym.Env[Any, Any], cls: type[DQNAgent] | None = None
+) -> DQNAgent:
+    """The learner for ``run`` on ``env``'s spaces (``cls``: a subclass of the run's agent)."""
     kwargs: dict[str, Any] = {"config": dqn, "device": run.device, "seed": run.seed}
     if run.agent == "dmsoa":
         kwargs["max_repeat"] = int(env.get_wrapper_attr("config").max_repeat)
     else:
         kwargs["flag_column"] = bool(env.get_wrapper_attr("config").obs_flag)
-    return AGENTS[run.agent](env.observation_space, env.action_space, **kwargs)
+    return (cls or AGENTS[run.agent])(env.observation_space, env.action_space, **kwargs)
 
 
 def default_out_dir(run: RunConfig) -> Path:
@@ -302,7 +305,13 @@ class Trainer:
         (0, 0, ('survive_time_limit',))
     """
 
-    def __init__(self, run: RunConfig, dqn: DQNConfig, success: SuccessRule | None = None) -> None:
+    def __init__(
+        self,
+        run: RunConfig,
+        dqn: DQNConfig,
+        success: SuccessRule | None = None,
+        agent_cls: type[DQNAgent] | None = None,
+    ) -> None:
         self.run, self.dqn = run, dqn
         #: ground truth -> success, for the logs and evaluations (default: the task's
         #: leaderboard rule, :func:`~baselines.outcomes.success_rule`).
@@ -312,7 +321,7 @@ class Trainer:
         torch.set_num_threads(run.torch_threads)
         seed_everything(run.seed)
         self.env = make_env(run)
-        self.agent = make_agent(run, dqn, self.env)
+        self.agent = make_agent(run, dqn, self.env, agent_cls)
         pipeline = self.agent.pipeline
         stack = pipeline.stack if pipeline.is_image else 1
         check_replay_fits(dqn, pipeline.shape, pipeline.dtype, stack, pipeline.flag_column)
@@ -484,51 +493,74 @@ class Trainer:
 
     def _episode(self, hooks: list[Callback]) -> bool:
         """Play one training episode, learning as it goes; ``True``: a hook stopped it."""
-        run, dqn, agent, env, replay = self.run, self.dqn, self.agent, self.env, self.replay
-        obs, info = env.reset(seed=episode_seed(run.seed, self.episodes))
-        x = agent.pipeline.reset(obs)
-        x_id = replay.observe(x, first=True)
-        losses: list[float] = []
-        done = False
-        while not done and self.env_steps < run.total_env_steps:
+        self.begin_episode()
+        while not self.done and self.env_steps < self.run.total_env_steps:
             if not all(hook.keep_going(self) for hook in hooks):
                 return True
-            self.epsilon = linear(dqn.eps_start, dqn.eps_final, dqn.eps_decay_steps, self.env_steps)
-            action, stored = agent.explore(x, self.epsilon)
-            obs, reward, terminated, truncated, info = env.step(action)
-            next_x = agent.pipeline(obs)
-            next_id = replay.observe(next_x)
-            r, d = agent.transition(float(reward), info)
-            self.nstep.push(x_id, stored, r, d, next_id, terminated, truncated)
-            self.env_steps += int(info["env_steps"])
-            self.decisions += 1
-            self.transitions += 1
-            x, x_id = next_x, next_id
-            done = terminated or truncated
+            self.step()
             step_losses = self._learn()
-            losses += step_losses
+            self.losses += step_losses
             for hook in hooks:
                 hook.on_step(self, step_losses)
-        if not done:  # the budget ran out mid-episode: not logged
+        self.close_episode(hooks)
+        return False
+
+    # The pieces of an episode, in order (``baselines.batched`` drives many trainers
+    # through them, one decision of each at a time).
+    def begin_episode(self) -> None:
+        """Reset the env for the next training episode (its seed: the episode index)."""
+        obs, _ = self.env.reset(seed=episode_seed(self.run.seed, self.episodes))
+        self.x = self.agent.pipeline.reset(obs)
+        self.x_id = self.replay.observe(self.x, first=True)
+        self.losses: list[float] = []
+        self.done = False
+
+    def step(self) -> None:
+        """One decision: explore, step the env, store the transition, count."""
+        dqn, agent = self.dqn, self.agent
+        self.epsilon = linear(dqn.eps_start, dqn.eps_final, dqn.eps_decay_steps, self.env_steps)
+        action, stored = agent.explore(self.x, self.epsilon)
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        next_x = agent.pipeline(obs)
+        next_id = self.replay.observe(next_x)
+        r, d = agent.transition(float(reward), info)
+        self.nstep.push(self.x_id, stored, r, d, next_id, terminated, truncated)
+        self.env_steps += int(info["env_steps"])
+        self.decisions += 1
+        self.transitions += 1
+        self.x, self.x_id = next_x, next_id
+        self.done = bool(terminated or truncated)
+
+    def close_episode(self, hooks: list[Callback]) -> None:
+        """Log a finished episode (and run the hooks); one the budget cut is dropped."""
+        if not self.done:  # the budget ran out mid-episode: not logged
             self.nstep.clear()
-            return False
-        row = self._episode_row(env.get_wrapper_attr("ground_truth"), losses)
+            return
+        row = self._episode_row(self.env.get_wrapper_attr("ground_truth"), self.losses)
         self.episodes += 1
         self.train_seconds = self.elapsed()
         for hook in hooks:
             hook.on_episode(self, row)
-        return False
+
+    def learning_due(self) -> bool:
+        """Whether the decision just taken triggers updates."""
+        dqn = self.dqn
+        return (
+            self.env_steps >= self.learning_resumes_at
+            and self.transitions % dqn.train_freq == 0
+            and len(self.replay) >= dqn.batch_size
+        )
+
+    def beta(self) -> float:
+        """The PER importance exponent now."""
+        return linear(self.dqn.per_beta0, 1.0, self.dqn.per_beta_steps, self.env_steps)
 
     def _learn(self) -> list[float]:
         """The updates due after this decision (``gradient_steps`` of them), their losses."""
         dqn, replay = self.dqn, self.replay
-        if not (
-            self.env_steps >= self.learning_resumes_at
-            and self.transitions % dqn.train_freq == 0
-            and len(replay) >= dqn.batch_size
-        ):
+        if not self.learning_due():
             return []
-        beta = linear(dqn.per_beta0, 1.0, dqn.per_beta_steps, self.env_steps)
+        beta = self.beta()
         losses = []
         for _ in range(dqn.gradient_steps):
             batch = replay.sample(dqn.batch_size, beta)
@@ -764,6 +796,15 @@ def build_parser(
         "(a compact one refills the replay first) (default: off, a fresh run)",
     )
     parser.add_argument(
+        "--seeds",
+        default=None,
+        metavar="LIST",
+        help="train several seeds at once, their networks stacked and updated together "
+        "(baselines/batched.py): e.g. 0-19 or 0,3,5; one run folder per seed, "
+        "<out-dir>/seed<N> (default out-dir runs/<env>/<agent>); --seed is then unused "
+        "(default: off, one run of --seed)",
+    )
+    parser.add_argument(
         "--overwrite",
         action="store_true",
         help="start afresh in an out-dir that holds a run, deleting its logs, checkpoint "
@@ -801,6 +842,17 @@ def _parse(
         parser.error(str(exc))
     if args.resume and args.overwrite:
         parser.error("--resume and --overwrite exclude each other")
+    if args.seeds is not None:
+        from baselines.batched import parse_seeds
+
+        try:
+            args.seeds = parse_seeds(args.seeds)
+        except ValueError as exc:
+            parser.error(str(exc))
+        if not isinstance(args.resume, bool):
+            parser.error("--seeds resumes each seed from its own checkpoint.pt: pass --resume alone")
+        if dqn.network != "mlp" or dqn.shared_torso:
+            parser.error("--seeds stacks MLP value functions only (--network mlp, no --shared-torso)")
     return parser, args, run, dqn
 
 
@@ -819,16 +871,31 @@ def main(argv: list[str] | None = None) -> None:
     """CLI entry point. An out-dir that holds a run is refused unless ``--resume``
     continues it or ``--overwrite`` replaces it (its files are deleted first)."""
     parser, args, run, dqn = _parse(argv)
-    out_dir = Path(run.out_dir) if run.out_dir else default_out_dir(run)
-    found = existing_run(out_dir)
-    if found and not args.resume and not args.overwrite:
-        parser.error(
-            f"{out_dir} holds a run ({', '.join(found)}): pass --resume to continue it, "
-            "--overwrite to start afresh (deleting it), or another --out-dir"
+    if args.seeds is not None:
+        root = Path(run.out_dir) if run.out_dir else default_out_dir(run).parent
+        out_dirs = [root / f"seed{s}" for s in args.seeds]
+    else:
+        out_dirs = [Path(run.out_dir) if run.out_dir else default_out_dir(run)]
+    for out_dir in out_dirs:
+        found = existing_run(out_dir)
+        if found and not args.resume and not args.overwrite:
+            parser.error(
+                f"{out_dir} holds a run ({', '.join(found)}): pass --resume to continue it, "
+                "--overwrite to start afresh (deleting it), or another --out-dir"
+            )
+        if args.overwrite:
+            for name in found:
+                (out_dir / name).unlink()
+    if args.seeds is not None:
+        from baselines.batched import BatchedTrainer
+
+        batched = BatchedTrainer(dataclasses.replace(run, out_dir=str(root)), dqn, args.seeds)
+        summaries = batched.train(resume=bool(args.resume))
+        json.dump(
+            {f"seed{s['run']['seed']}": s["eval"] for s in summaries}, sys.stdout, indent=1
         )
-    if args.overwrite:
-        for name in found:
-            (out_dir / name).unlink()
+        print()
+        return
     summary = Trainer(run, dqn).train(resume=args.resume)
     json.dump(
         {k: summary[k] for k in ("env_steps", "decisions", "episodes", "eval")},
