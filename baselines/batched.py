@@ -119,9 +119,7 @@ class BatchedTrainer:
         self.learner = self._stacked_cls([t.agent for t in self.trainers])
         self.replays = ReplayGroup([t.replay for t in self.trainers])
 
-    def train(
-        self, resume: bool = False, stop_at: int | None = None
-    ) -> list[dict[str, Any]]:
+    def train(self, resume: bool = False, stop_at: int | None = None) -> list[dict[str, Any]]:
         """Train every seed to ``total_env_steps``; returns their summaries.
 
         ``resume`` continues each seed from its ``checkpoint.pt`` (a seed without one
@@ -130,6 +128,7 @@ class BatchedTrainer:
         """
         import json
 
+        started, ticks = time.perf_counter(), 0
         summaries: dict[int, dict[str, Any]] = {}
         for t in self.trainers:
             summary_path = t.out / "summary.json"
@@ -154,6 +153,7 @@ class BatchedTrainer:
         x_all = np.zeros((n, *self.trainers[0].agent.pipeline.shape), dtype=np.float32)
         stopped: set[int] = set()
         while active:
+            ticks += 1
             t0 = time.perf_counter()
             for t in active:
                 if t.done:
@@ -210,7 +210,23 @@ class BatchedTrainer:
                     hook.on_end(t)
         clock["learn"] -= clock["sample"]
         self.profile = clock
+        self._write_profile(clock, wall=time.perf_counter() - started, ticks=ticks)
         return [summaries[s] for s in self.seeds if s in summaries]
+
+    def _write_profile(self, clock: dict[str, float], wall: float, ticks: int) -> None:
+        """Append this process's timings to ``<out>/batched.jsonl`` (one line per call)."""
+        import json
+
+        row = {
+            "seeds": self.seeds,
+            "env_steps": [t.env_steps for t in self.trainers],
+            "wall_s": round(wall, 2),
+            "ticks": ticks,
+            "seconds": {k: round(v, 2) for k, v in clock.items()},
+        }
+        self.root.mkdir(parents=True, exist_ok=True)
+        with (self.root / "batched.jsonl").open("a") as f:
+            f.write(json.dumps(row) + "\n")
 
     def _learn(
         self, active: list[Trainer], index: dict[int, int], clock: dict[str, float]
@@ -236,6 +252,6 @@ class BatchedTrainer:
             t0 = time.perf_counter()
             self.replays.update_priorities(due, batch.indices, td)
             clock["sample"] += time.perf_counter() - t0
-            for i in np.flatnonzero(due):
-                losses.setdefault(int(i), []).append(float(loss[i]))
+            for row in np.flatnonzero(due):
+                losses.setdefault(int(row), []).append(float(loss[row]))
         return losses

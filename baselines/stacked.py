@@ -112,9 +112,7 @@ class StackedMLP(nn.Module):
 
     def member_row(self, tensors: list[torch.Tensor]) -> torch.Tensor:
         """One row of ``flat`` from tensors in ``nn.Linear`` layout (weight, bias, ...)."""
-        return torch.cat(
-            [(t.T if j % 2 == 0 else t).reshape(-1) for j, t in enumerate(tensors)]
-        )
+        return torch.cat([(t.T if j % 2 == 0 else t).reshape(-1) for j, t in enumerate(tensors)])
 
     def copy_to(self, i: int, net: nn.Module) -> None:
         """Write network ``i``'s weights into ``net`` (a member-shaped QNetwork)."""
@@ -227,7 +225,7 @@ class StackedDoubleQ(DoubleQ):
         >>> obs, act = torch.zeros(3, 4, 3), torch.zeros(3, 4, 1, dtype=torch.long)
         >>> ret, disc, w = torch.ones(3, 4), torch.zeros(3, 4), torch.ones(3, 4)
         >>> td, loss, _ = q.td_update(obs, act, ret, disc, obs, w)
-        >>> td.shape, loss.shape, q.updates.tolist()
+        >>> td.shape, loss.shape, q.seed_updates.tolist()
         (torch.Size([3, 4]), (3,), [1, 1, 0])
     """
 
@@ -239,7 +237,9 @@ class StackedDoubleQ(DoubleQ):
         self.target = StackedMLP([m.target for m in members])  # type: ignore[misc]
         self.target.requires_grad_(False)
         self.optimizer = StackedAdam(list(self.online.parameters()), lr=cfg.lr)  # type: ignore[assignment]
-        self.updates = np.array([m.updates for m in members], dtype=np.int64)  # type: ignore[assignment]
+        #: Each seed's update count (``updates``, the single count, stays 0).
+        self.seed_updates = np.array([m.updates for m in members], dtype=np.int64)
+        self.updates = 0
         self.active = torch.ones(len(members), dtype=torch.bool)
         for i, member in enumerate(members):
             self._import_adam(i, member)
@@ -264,17 +264,19 @@ class StackedDoubleQ(DoubleQ):
         loss.sum().backward()  # type: ignore[no-untyped-call]
         opt.step(self.active)
         active = self.active.numpy()
-        self.updates[active] += 1
-        due = active & (self.updates % self.cfg.target_update_interval == 0)
+        self.seed_updates[active] += 1
+        due = active & (self.seed_updates % self.cfg.target_update_interval == 0)
         if due.any():
             self.sync_rows(torch.from_numpy(due))
 
     def sync(self) -> None:
         """Target sync of every seed."""
-        self.sync_rows(torch.ones(self.online.n, dtype=torch.bool))  # type: ignore[attr-defined]
+        online: StackedMLP = self.online  # type: ignore[assignment]
+        self.sync_rows(torch.ones(online.n, dtype=torch.bool))
 
     def sync_rows(self, rows: torch.Tensor) -> None:
-        """Copy (``tau = 1``) or Polyak-average the online weights of ``rows`` into their targets."""
+        """Copy (``tau = 1``) or Polyak-average the online weights of ``rows`` into the
+        targets."""
         with torch.no_grad():
             for t, o in zip(self.target.parameters(), self.online.parameters(), strict=True):
                 mix = o if self.cfg.tau >= 1.0 else torch.lerp(t, o, self.cfg.tau)
@@ -297,7 +299,7 @@ class StackedDoubleQ(DoubleQ):
         target: StackedMLP = self.target  # type: ignore[assignment]
         online.copy_to(i, member.online)
         target.copy_to(i, member.target)
-        member.updates = int(self.updates[i])
+        member.updates = int(self.seed_updates[i])
         opt: StackedAdam = self.optimizer  # type: ignore[assignment]
         if not optimizer or opt.steps[i] == 0:
             return
@@ -341,7 +343,8 @@ class _Stacked:
     def export_updates(self, i: int) -> None:
         """Only the update counts of seed ``i`` (cheap: read by the logs every step)."""
         for name, v in self.values.items():
-            self.members[i].values[name].updates = int(v.updates[i])
+            assert isinstance(v, StackedDoubleQ)
+            self.members[i].values[name].updates = int(v.seed_updates[i])
 
 
 def _check_members(members: list[DQNAgent]) -> DQNConfig:

@@ -850,9 +850,9 @@ def _parse(
         except ValueError as exc:
             parser.error(str(exc))
         if not isinstance(args.resume, bool):
-            parser.error("--seeds resumes each seed from its own checkpoint.pt: pass --resume alone")
+            parser.error("--seeds resumes each seed from its checkpoint.pt: pass --resume alone")
         if dqn.network != "mlp" or dqn.shared_torso:
-            parser.error("--seeds stacks MLP value functions only (--network mlp, no --shared-torso)")
+            parser.error("--seeds stacks MLP value functions only (--network mlp, one torso each)")
     return parser, args, run, dqn
 
 
@@ -891,9 +891,7 @@ def main(argv: list[str] | None = None) -> None:
 
         batched = BatchedTrainer(dataclasses.replace(run, out_dir=str(root)), dqn, args.seeds)
         summaries = batched.train(resume=bool(args.resume))
-        json.dump(
-            {f"seed{s['run']['seed']}": s["eval"] for s in summaries}, sys.stdout, indent=1
-        )
+        json.dump({f"seed{s['run']['seed']}": s["eval"] for s in summaries}, sys.stdout, indent=1)
         print()
         return
     summary = Trainer(run, dqn).train(resume=args.resume)
