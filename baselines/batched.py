@@ -13,9 +13,9 @@ and drives them in lockstep, one decision of every unfinished seed per tick:
    (:class:`~baselines.replay.ReplayGroup`) and take one stacked double-DQN step (the
    agent's own ``learn`` on ``(N, B, ...)`` batches); the others' networks and Adam
    state are left as they are;
-4. each seed's hooks run; at a seed's episode end its networks are written back into
-   its own agent (validation, ``best.pt`` and checkpoints then work as in a single
-   run).
+4. each seed's hooks run; at an episode end that validates or checkpoints (and at
+   the end), the seed's networks and Adam state are written back into its own agent
+   (validation, ``best.pt`` and checkpoints then work as in a single run).
 
 A seed stops at its own budget of env steps and is finished (validation, weights,
 evaluation, summary) at once; the others go on. Checkpoints are the single run's
@@ -94,6 +94,8 @@ class BatchedTrainer:
                 "batched training stacks MLP value functions only (--network mlp, "
                 "--shared-torso false)"
             )
+        if run.device != "cpu":
+            raise ValueError(f"batched training runs on the CPU (--device cpu); got {run.device!r}")
         if run.agent not in STACKED:
             raise ValueError(f"agent must be one of {sorted(STACKED)}; got {run.agent!r}")
         self.run, self.dqn, self.seeds = run, dqn, list(seeds)
@@ -189,7 +191,8 @@ class BatchedTrainer:
                     hook.on_step(t, step_losses)
                 over = t.env_steps >= t.run.total_env_steps
                 if t.done or over:
-                    self.learner.export(i)
+                    if over or self._hooks_read_weights(t):
+                        self.learner.export(i)
                     t.close_episode(hooks[id(t)])
                 if over:
                     for hook in hooks[id(t)]:
@@ -227,6 +230,13 @@ class BatchedTrainer:
         self.root.mkdir(parents=True, exist_ok=True)
         with (self.root / "batched.jsonl").open("a") as f:
             f.write(json.dumps(row) + "\n")
+
+    @staticmethod
+    def _hooks_read_weights(t: Trainer) -> bool:
+        """Whether the hooks of the episode that just ended validate or checkpoint
+        (the only hooks that read the agent's networks: see ``Trainer.callbacks``)."""
+        validates = t.run.validation_interval > 0 and t.env_steps >= t.next_validation
+        return validates or t.env_steps >= t.next_checkpoint
 
     def _learn(
         self, active: list[Trainer], index: dict[int, int], clock: dict[str, float]

@@ -851,6 +851,8 @@ def _parse(
             parser.error(str(exc))
         if not isinstance(args.resume, bool):
             parser.error("--seeds resumes each seed from its checkpoint.pt: pass --resume alone")
+        if run.device != "cpu":
+            parser.error(f"--seeds trains on the CPU (--device cpu); got --device {run.device}")
         if dqn.network != "mlp" or dqn.shared_torso:
             parser.error("--seeds stacks MLP value functions only (--network mlp, one torso each)")
     return parser, args, run, dqn

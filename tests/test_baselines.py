@@ -655,8 +655,8 @@ def test_cli_help_documents_every_flag_and_refuses_prefixes(
 
     parser = build_parser("ACNOMDP-Pong-v0", "dmsoa", "lean")
     flags = [a for a in parser._actions if a.option_strings and a.dest != "help"]
-    # --env --agent --config --resume --overwrite, then every config field but two
-    assert len(flags) == 5 + len(dataclasses.fields(RunConfig)) - 2 + len(
+    # --env --agent --config --resume --seeds --overwrite, then every config field but two
+    assert len(flags) == 6 + len(dataclasses.fields(RunConfig)) - 2 + len(
         dataclasses.fields(DQNConfig)
     )
     for action in flags:

@@ -220,6 +220,9 @@ def test_the_seeds_flag_trains_one_folder_per_seed(
     with pytest.raises(SystemExit):
         main([*argv[:2], "--network", "cnn"])
     assert "MLP" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([*argv[:2], "--device", "cuda"])
+    assert "--device cpu" in capsys.readouterr().err
 
 
 @pytest.mark.integration
