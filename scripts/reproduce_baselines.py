@@ -3,6 +3,7 @@
     python scripts/reproduce_baselines.py --workers 2            # all of the sweep
     python scripts/reproduce_baselines.py --envs CartPole --seeds 0 1 2 3 4
     python scripts/reproduce_baselines.py --summary-only         # re-tabulate
+    python scripts/reproduce_baselines.py --batched --seeds $(seq 0 19)   # 20 seeds a group
 
 Resumable: a finished run (``summary.json``) is skipped, an interrupted one resumes
 from its ``checkpoint.pt``. Runs go to ``baselines/results/<env>/<agent>/seed<N>/``
@@ -14,7 +15,9 @@ Settings: the paper's (``baselines/configs``) except the budget, counted in env 
 (the paper trained 500k *decisions*, 750k on LunarLander), and the epsilon decay
 shortened to fit it; see ``PROFILES``. LunarLander (3 seeds: ``--envs LunarLander
 --seeds 0 1 2``) runs the paper's 750k, as env steps, with its epsilon decay. Each run
-uses one torch thread; ``--workers`` processes run at once.
+uses one torch thread; ``--workers`` processes run at once. ``--batched`` trains the
+seeds of each task and agent as one group (``baselines/batched.py``; one job, one core
+each), and ``--executor ray`` spreads the jobs -- runs or groups -- over a Ray cluster.
 """
 
 from __future__ import annotations
@@ -127,28 +130,13 @@ def run_dir(task: str, agent: str, seed: int, results: Path = RESULTS) -> Path:
     return results / task / agent / f"seed{seed}"
 
 
-def run_one(
-    task: str,
-    agent: str,
-    seed: int,
-    results: Path = RESULTS,
-    total_env_steps: int | None = None,
-) -> dict[str, Any]:
-    """Train (or resume) one run in this process; returns its summary.
-
-    ``total_env_steps`` overrides the task's budget (smoke runs and tests only).
-    """
-    import torch
-
+def _configs(
+    task: str, agent: str, seed: int, out: Path, total_env_steps: int | None
+) -> tuple[Any, Any]:
+    """The ``RunConfig`` and ``DQNConfig`` of one run of ``task`` (see ``PROFILES``)."""
     from baselines.config import apply_overrides
     from baselines.configs import get_config
-    from baselines.train import Trainer
 
-    torch.set_num_threads(1)
-    out = run_dir(task, agent, seed, results)
-    if (out / "summary.json").exists():
-        done: dict[str, Any] = json.loads((out / "summary.json").read_text())
-        return done
     profile = PROFILES[task]
     run, dqn = get_config(profile["env_id"], agent)  # type: ignore[arg-type]
     run = dataclasses.replace(
@@ -163,14 +151,73 @@ def run_one(
         validation_episodes=VALIDATION["episodes"],
     )
     dqn = apply_overrides(dqn, {k: str(v) for k, v in profile["dqn"].items()})
-    trainer = Trainer(run, dqn)
-    summary = trainer.train(resume=trainer.checkpoint_path.exists())
+    return run, dqn
+
+
+def _pack(out: Path) -> None:
+    """A finished run's folder as published: episodes gzipped, no checkpoint."""
     log = out / "episodes.jsonl"
     with log.open("rb") as src, gzip.open(out / "episodes.jsonl.gz", "wb") as dst:
         shutil.copyfileobj(src, dst)
     log.unlink()
-    trainer.checkpoint_path.unlink(missing_ok=True)
+    (out / "checkpoint.pt").unlink(missing_ok=True)
+
+
+def run_one(
+    task: str,
+    agent: str,
+    seed: int,
+    results: Path = RESULTS,
+    total_env_steps: int | None = None,
+) -> dict[str, Any]:
+    """Train (or resume) one run in this process; returns its summary.
+
+    ``total_env_steps`` overrides the task's budget (smoke runs and tests only).
+    """
+    import torch
+
+    from baselines.train import Trainer
+
+    torch.set_num_threads(1)
+    out = run_dir(task, agent, seed, results)
+    if (out / "summary.json").exists():
+        done: dict[str, Any] = json.loads((out / "summary.json").read_text())
+        return done
+    run, dqn = _configs(task, agent, seed, out, total_env_steps)
+    trainer = Trainer(run, dqn)
+    summary = trainer.train(resume=trainer.checkpoint_path.exists())
+    _pack(out)
     return summary
+
+
+def run_group(
+    task: str,
+    agent: str,
+    seeds: tuple[int, ...],
+    results: Path = RESULTS,
+    total_env_steps: int | None = None,
+) -> list[dict[str, Any]]:
+    """Train (or resume) the runs ``seeds`` of one task and agent in one batched group
+    (``baselines/batched.py``: their networks updated together); their summaries.
+
+    The folders are those :func:`run_one` writes. Finished seeds are skipped. A seed's
+    run is statistically, not bitwise, the run :func:`run_one` trains (docs/BATCHED.md).
+    """
+    import torch
+
+    from baselines.batched import BatchedTrainer
+
+    torch.set_num_threads(1)
+    todo = [s for s in seeds if not (run_dir(task, agent, s, results) / "summary.json").exists()]
+    if todo:
+        root = run_dir(task, agent, 0, results).parent
+        run, dqn = _configs(task, agent, 0, root, total_env_steps)
+        BatchedTrainer(run, dqn, todo).train(resume=True)
+        for s in todo:
+            _pack(run_dir(task, agent, s, results))
+    return [
+        json.loads((run_dir(task, agent, s, results) / "summary.json").read_text()) for s in seeds
+    ]
 
 
 def _check(value: float, target: str) -> bool:
@@ -282,17 +329,18 @@ def tabulate(results: Path = RESULTS) -> dict[str, Any]:
 
 
 def _ray_map(
-    jobs: list[tuple[str, str, int]],
+    jobs: list[tuple[Any, ...]],
     address: str | None,
     results: Path = RESULTS,
     total_env_steps: int | None = None,
+    fn: Any = run_one,
 ) -> None:
     """Run ``jobs`` as Ray tasks (``pip install ray``); same function, same outputs."""
     import ray
 
     if not ray.is_initialized():
         ray.init(address=address)
-    remote = ray.remote(num_cpus=1)(run_one)
+    remote = ray.remote(num_cpus=1)(fn)
     pending = {remote.remote(*job, results, total_env_steps): job for job in jobs}
     while pending:
         done, _ = ray.wait(list(pending), num_returns=1)
@@ -309,6 +357,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--agents", nargs="+", default=["dmsoa", "osmboa"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--workers", type=int, default=1, help="parallel processes")
+    parser.add_argument(
+        "--batched",
+        action="store_true",
+        help="train the seeds of each task and agent as one batched group (one job each)",
+    )
     parser.add_argument("--executor", choices=["local", "ray"], default="local")
     parser.add_argument("--ray-address", default=None, help="e.g. 'auto' for a cluster")
     parser.add_argument("--summary-only", action="store_true")
@@ -322,8 +375,26 @@ def main(argv: list[str] | None = None) -> None:
         tabulate(results)
         print((results / "summary.md").read_text())
         return
-    jobs = [(t, a, s) for t in args.envs for a in args.agents for s in args.seeds]
     t0 = time.time()
+    if args.batched:
+        groups = [(t, a, tuple(args.seeds)) for t in args.envs for a in args.agents]
+        if args.executor == "ray":
+            _ray_map(groups, args.ray_address, results, args.total_env_steps, run_group)
+        else:
+            import multiprocessing as mp
+
+            ctx = mp.get_context("spawn")
+            with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
+                pending = {
+                    pool.submit(run_group, *g, results, args.total_env_steps): g for g in groups
+                }
+                for finished in as_completed(pending):
+                    finished.result()
+                    print(f"[{time.time() - t0:7.0f}s] done {pending[finished]}", flush=True)
+                    tabulate(results)
+        print((results / "summary.md").read_text())
+        return
+    jobs = [(t, a, s) for t in args.envs for a in args.agents for s in args.seeds]
     if args.executor == "ray":
         _ray_map(jobs, args.ray_address, results, args.total_env_steps)
     else:

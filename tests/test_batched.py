@@ -1,11 +1,11 @@
 """The batched trainer (``baselines/batched.py``): N seeds' networks stacked, one step.
 
 What is checked: the stacked networks and Adam against their single counterparts,
-the replay group against the buffers sampled one by one, a seed's run alone and in a
-group of three (bitwise, through a kill and a resume), one seed batched against the
-single trainer (bitwise until the first update, then within float rounding), the
-``--seeds`` command line, and (integration) the final returns of batched and
-sequential runs compared statistically.
+the replay group against the buffers sampled one by one and the ``--seeds`` command
+line; in the integration lane (short trainings end to end): a seed's run alone and in
+a group of three (bitwise, through a kill and a resume), one seed batched against the
+single trainer (bitwise until the first update, then within float rounding), and the
+returns of batched and sequential runs compared statistically.
 """
 
 from __future__ import annotations
@@ -148,6 +148,7 @@ def test_replay_group_samples_and_prioritises_as_each_buffer_alone() -> None:
         assert group.buffers[k].max_priority == buf.max_priority
 
 
+@pytest.mark.integration  # short training runs end to end (~15 s)
 def test_a_seed_trains_the_same_alone_and_in_a_killed_and_resumed_group(tmp_path: Path) -> None:
     run, dqn = _tiny(tmp_path / "alone")
     BatchedTrainer(run, dqn, [3]).train()
@@ -172,6 +173,7 @@ def test_a_seed_trains_the_same_alone_and_in_a_killed_and_resumed_group(tmp_path
     assert len(_lines(tmp_path / "group" / "batched.jsonl")) == 2  # the kill and the resume
 
 
+@pytest.mark.integration  # short training runs end to end (~10 s each)
 @pytest.mark.parametrize("agent", ["dmsoa", "osmboa"])
 def test_one_seed_batched_is_the_single_run_until_the_first_update(
     tmp_path: Path, agent: str
@@ -198,9 +200,9 @@ def test_the_seeds_flag_trains_one_folder_per_seed(
         "--seeds",
         "0-1",
         "--total-env-steps",
-        "600",
-        "--learning-starts",
         "300",
+        "--learning-starts",
+        "150",
         "--eval-episodes",
         "1",
         "--progress",
@@ -213,7 +215,7 @@ def test_the_seeds_flag_trains_one_folder_per_seed(
     assert sorted(printed) == ["seed0", "seed1"]
     for seed in (0, 1):
         summary = json.loads((tmp_path / f"seed{seed}" / "summary.json").read_text())
-        assert summary["run"]["seed"] == seed and summary["env_steps"] >= 600
+        assert summary["run"]["seed"] == seed and summary["env_steps"] >= 300
     with pytest.raises(SystemExit):
         main(argv)  # the folders hold runs: refused without --resume / --overwrite
     assert "holds a run" in capsys.readouterr().err
@@ -247,3 +249,38 @@ def test_batched_and_sequential_runs_are_statistically_alike(tmp_path: Path) -> 
     single = [late_return(tmp_path / f"single{s}" / "episodes.jsonl") for s in seeds]
     assert batched != single  # different float rounding: different runs
     assert mannwhitneyu(batched, single).pvalue > 0.01, (batched, single)
+
+
+@pytest.mark.integration  # starts a local Ray instance (~30-60 s)
+def test_reproduce_batched_groups_on_ray_equal_the_local_pool(tmp_path: Path) -> None:
+    """``scripts/reproduce_baselines.py --batched``: one group per task and agent, the
+    published layout (episodes gzipped, no checkpoint), the same runs on Ray and locally."""
+    pytest.importorskip("ray")
+    import os
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "reproduce_baselines.py"
+    common = ["--envs", "CartPole", "--agents", "dmsoa", "--seeds", "0", "1", "--batched"]
+    common += ["--total-env-steps", "300"]
+    for name, extra in (("ray", ["--executor", "ray"]), ("local", ["--workers", "1"])):
+        subprocess.run(
+            [sys.executable, str(script), *common, *extra, "--results-dir", str(tmp_path / name)],
+            check=True,
+            capture_output=True,
+            timeout=300,
+            env={**os.environ, "RAY_ADDRESS": ""},
+        )
+
+    def summary(root: Path, seed: int) -> dict[str, Any]:
+        out = root / "CartPole" / "dmsoa" / f"seed{seed}"
+        assert (out / "episodes.jsonl.gz").exists() and not (out / "checkpoint.pt").exists()
+        data: dict[str, Any] = json.loads((out / "summary.json").read_text())
+        for key in ("train_seconds", "env_steps_per_second", "run"):
+            data.pop(key, None)
+        return data
+
+    for seed in (0, 1):
+        assert summary(tmp_path / "ray", seed) == summary(tmp_path / "local", seed)
+    assert summary(tmp_path / "ray", 0) != summary(tmp_path / "ray", 1)
+    assert json.loads((tmp_path / "local" / "summary.json").read_text())[0]["seeds"] == 2
