@@ -41,6 +41,7 @@ Example:
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
 import time
 from pathlib import Path
@@ -125,18 +126,18 @@ class BatchedTrainer:
         """Train every seed to ``total_env_steps``; returns their summaries.
 
         ``resume`` continues each seed from its ``checkpoint.pt`` (a seed without one
-        starts afresh; a finished seed, with its ``summary.json``, is only reloaded).
+        starts afresh; a seed whose ``summary.json`` reached the budget is only read).
         ``stop_at`` simulates a kill at that many env steps of each seed (tests).
         """
-        import json
-
         started, ticks = time.perf_counter(), 0
         summaries: dict[int, dict[str, Any]] = {}
         for t in self.trainers:
             summary_path = t.out / "summary.json"
-            if resume and summary_path.exists() and not (t.out / "checkpoint.pt").exists():
-                summaries[t.run.seed] = json.loads(summary_path.read_text())
-                continue
+            if resume and summary_path.exists():
+                summary = json.loads(summary_path.read_text())
+                if summary["env_steps"] >= t.run.total_env_steps:  # finished: kept as it is
+                    summaries[t.run.seed] = summary
+                    continue
             if not (resume and t.load_checkpoint()):
                 for name in ("episodes.jsonl", "train.jsonl", "validation.jsonl", "best.pt"):
                     (t.out / name).unlink(missing_ok=True)
@@ -218,8 +219,6 @@ class BatchedTrainer:
 
     def _write_profile(self, clock: dict[str, float], wall: float, ticks: int) -> None:
         """Append this process's timings to ``<out>/batched.jsonl`` (one line per call)."""
-        import json
-
         row = {
             "seeds": self.seeds,
             "env_steps": [t.env_steps for t in self.trainers],

@@ -171,6 +171,10 @@ def test_a_seed_trains_the_same_alone_and_in_a_killed_and_resumed_group(tmp_path
         grouped / "episodes.jsonl"
     )
     assert len(_lines(tmp_path / "group" / "batched.jsonl")) == 2  # the kill and the resume
+    episodes = (grouped / "episodes.jsonl").read_text()
+    again = BatchedTrainer(group_run, dqn, [1, 3, 5]).train(resume=True)  # all finished
+    assert [s["eval"] for s in again] == [s["eval"] for s in summaries]
+    assert (grouped / "episodes.jsonl").read_text() == episodes
 
 
 @pytest.mark.integration  # short training runs end to end (~10 s each)
