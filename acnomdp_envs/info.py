@@ -64,7 +64,9 @@ RESET_KEYS: tuple[str, ...] = (MEASURED, *COUNT_KEYS, BASE_INFO)
 
 #: Gymnasium's vector-info mask key of every key (``"_measured"`` for ``"measured"``):
 #: a vector env's info holds each key's per-sub-env array and its boolean mask.
-MASK: dict[str, str] = {key: f"_{key}" for key in (*DECISION_KEYS, BASE_INFO, STEP_REWARDS, REPEAT)}
+MASK: dict[str, str] = {
+    key: f"_{key}" for key in (*DECISION_KEYS, BASE_INFO, STEP_REWARDS, REPEAT, SENSOR)
+}
 
 #: The info templates of a measured and an unmeasured decision, for the hot paths to
 #: ``.copy()`` and fill in (a dict copy and a few stores beat a dict literal). Never

@@ -20,7 +20,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from acnomdp_envs.accounting import EpisodeGroundTruth, RewardAccountant
+from acnomdp_envs.accounting import (
+    EpisodeGroundTruth,
+    RewardAccountant,
+    SensorAccountant,
+    SensorGroundTruth,
+)
 from acnomdp_envs.config import CostModel, RewardMode, check_choice
 from acnomdp_envs.rules.payment import COST_MODELS, REWARD_MODES, PaymentRule
 
@@ -208,14 +213,14 @@ class BatchAccountant:
         self._trim_at = max(_TRIM_START, 2 * len(self._log_measured))
 
     # ------------------------------------------------------------------ truth
-    def episode_steps(self, i: int) -> tuple[list[bool], list[float]]:
+    def episode_steps(self, i: int) -> tuple[list[Any], list[float]]:
         """Sub-env ``i``'s logged steps this episode: ``(measured, true reward)`` lists."""
         measured, rewards, _ = self._episode_log(i)
         return measured, rewards
 
     def _episode_log(self, i: int) -> tuple[list[bool], list[float], list[Any]]:
         first = int(self._start[i]) - self._base
-        measured: list[bool] = []
+        measured: list[Any] = []  # a bool per step (with sensors: its choice, an int)
         rewards: list[float] = []
         controls: list[Any] = []
         for m, r, a, c in zip(
@@ -226,7 +231,7 @@ class BatchAccountant:
             strict=True,
         ):
             if a is None or a[i]:
-                measured.append(bool(m[i]))
+                measured.append(m[i].item())
                 rewards.append(float(r[i]))
                 if c is not None:
                     controls.append(c[i])
@@ -238,13 +243,13 @@ class BatchAccountant:
         Replays the logged steps through the core :class:`RewardAccountant`, so the
         truth follows the core's payment table by construction.
         """
-        accountant = RewardAccountant(self.cost, self.cost_model, self.reward_mode, self.one_step)
+        accountant = self._core()
         measured, rewards, controls = self._episode_log(i)
         ended = bool(self.terminated[i] or self.truncated[i])
         last = len(rewards) - 1
         steps = zip(measured, rewards, controls or [None] * len(rewards), strict=True)
         for t, (m, r, c) in enumerate(steps):
-            accountant.pay(r, m, ended and t == last, c)
+            self._replay(accountant, r, m, ended and t == last, c)
         if not self.one_step:
             start = int(self._start[i])
             for row, taken in zip(self._decision_row, self._decision_taken, strict=True):
@@ -254,3 +259,108 @@ class BatchAccountant:
         accountant.truncated = bool(self.truncated[i])
         accountant.sticky_repeats = int(self.sticky_repeats[i])
         return accountant.snapshot()
+
+    def _core(self) -> RewardAccountant:
+        """A fresh core accountant of this accountant's table (to replay an episode)."""
+        return RewardAccountant(self.cost, self.cost_model, self.reward_mode, self.one_step)
+
+    def _replay(
+        self, accountant: RewardAccountant, r: float, logged: Any, done: bool, control: Any
+    ) -> None:
+        """Pay one logged step (``logged``: its measured bit) through the core."""
+        accountant.pay(r, logged, done, control)
+
+
+class BatchSensorAccountant(BatchAccountant):
+    """The :class:`BatchAccountant` of an env with sensors: each env step is paid by its
+    choice ``0..m`` (:meth:`~acnomdp_envs.rules.payment.PaymentRule.pay_choice_batch`).
+
+    Args:
+        num_envs, cost, cost_model, reward_mode, one_step: As for :class:`BatchAccountant`.
+        names: The sensors' names.
+        prices: The sensors' prices.
+        reveals_reward: Per sensor, whether its reading counts as measured for the
+            reward mode.
+
+    The log keeps each step's choice; :meth:`snapshot` replays it through the core
+    :class:`~acnomdp_envs.accounting.SensorAccountant`, so the truth (per-sensor
+    readings and price paid included) is the single env's by construction.
+
+    Example:
+        >>> accountant = BatchSensorAccountant(
+        ...     2, 0.0, "penalty", "withhold", ("exact", "cheap"), (0.5, 0.125), (True, True)
+        ... )
+        >>> paid, *_ = accountant.pay_choice(np.ones(2), np.array([0, 2]), np.zeros(2, bool))
+        >>> paid.tolist()
+        [0.0, 0.875]
+        >>> truth = accountant.snapshot(1)
+        >>> truth.sensor_readings, truth.sensor_price_paid, truth.step_sensor
+        ((0, 1), (0.0, 0.125), (2,))
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        cost: float,
+        cost_model: CostModel,
+        reward_mode: RewardMode,
+        names: tuple[str, ...],
+        prices: tuple[float, ...],
+        reveals_reward: tuple[bool, ...],
+        one_step: bool = True,
+    ) -> None:
+        super().__init__(num_envs, cost, cost_model, reward_mode, one_step)
+        self.names = tuple(names)
+        self.prices = tuple(prices)
+        self.reveals_reward = tuple(reveals_reward)
+        self.rule = PaymentRule(
+            self.cost, cost_model, reward_mode, prices=self.prices, reveals_reward=reveals_reward
+        )
+
+    def pay_choice(
+        self,
+        r: FloatArray,
+        choice: IntArray,
+        done: BoolArray,
+        control: npt.NDArray[Any] | None = None,
+        active: BoolArray | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """One env step of every (or every ``active``) sub-env by its ``choice`` (0: no
+        reading; 0 where not active); ``(paid, intrinsic, extrinsic)``, as :meth:`pay`."""
+        if active is None:
+            self.env_steps += 1
+        else:
+            self.env_steps += active
+            r = np.where(active, r, 0.0)
+        self.measurements += choice > 0
+        intrinsic, extrinsic, self.deferred = self.rule.pay_choice_batch(
+            r, choice, done, self.deferred, active
+        )
+        self._log_measured.append(np.array(choice, np.int64))
+        self._log_reward.append(r)
+        self._log_active.append(None if active is None else active.copy())
+        self._log_control.append(control)
+        return intrinsic + extrinsic, intrinsic, extrinsic
+
+    def snapshot(self, i: int) -> SensorGroundTruth:
+        """The ground truth of sub-env ``i``'s episode, per-sensor counts included."""
+        truth = super().snapshot(i)
+        assert isinstance(truth, SensorGroundTruth)
+        return truth
+
+    def _core(self) -> SensorAccountant:
+        return SensorAccountant(
+            self.cost,
+            self.cost_model,
+            self.reward_mode,
+            self.names,
+            self.prices,
+            self.reveals_reward,
+            self.one_step,
+        )
+
+    def _replay(
+        self, accountant: RewardAccountant, r: float, logged: Any, done: bool, control: Any
+    ) -> None:
+        assert isinstance(accountant, SensorAccountant)
+        accountant.pay_choice(r, logged, done, control)

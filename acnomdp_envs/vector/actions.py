@@ -19,7 +19,13 @@ import numpy.typing as npt
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
-from acnomdp_envs.actions import InvalidActionError, MacroActionCodec, MeasureActionCodec
+from acnomdp_envs.actions import (
+    InvalidActionError,
+    MacroActionCodec,
+    MacroSensorCodec,
+    MeasureActionCodec,
+    MeasureSensorCodec,
+)
 
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
@@ -147,3 +153,102 @@ class BatchMacroCodec(_BatchCodec):
             return control, k
         control, choice = self._tuple_parts(actions)
         return control, choice.astype(np.int64)
+
+
+# ------------------------------------------------------------------ with sensors
+class BatchMeasureSensorCodec(_BatchCodec):
+    """Decodes a batch of measure-interface actions with ``m`` sensors into
+    ``(controls, choice)``, ``choice`` in ``0..m`` (0: no reading).
+
+    The batched form of :class:`~acnomdp_envs.actions.MeasureSensorCodec`: flat
+    ``Discrete`` actions through tables built from its ``decode``, a flat ``Box``'s last
+    entry through the same ``m + 1`` bins, a tuple's choice as given.
+
+    Example:
+        >>> codec = BatchMeasureSensorCodec(MeasureSensorCodec(spaces.Discrete(2), "flat", 2), 3)
+        >>> codec.space
+        MultiDiscrete([6 6 6])
+        >>> controls, choice = codec.decode(np.array([0, 3, 5]))
+        >>> controls.tolist(), choice.tolist()
+        ([0, 1, 1], [0, 1, 2])
+    """
+
+    def __init__(self, core: MeasureSensorCodec, num_envs: int) -> None:
+        super().__init__(core, num_envs)
+        self.m = core.m
+        self._bins = np.arange(1, self.m + 1) / (self.m + 1)
+        if self.kind == "discrete":
+            decoded = [core.decode(a) for a in range(int(core.space.n))]  # type: ignore[attr-defined]
+            self._control_of = np.array([c for c, _ in decoded], np.int64)
+            self._choice_of = np.array([s for _, s in decoded], np.int64)
+
+    def decode(self, actions: Any) -> tuple[Any, IntArray]:
+        """``(controls, choice)`` for a batch; raises ``InvalidActionError`` if invalid."""
+        if self.kind == "discrete":
+            return self._lookup(actions, self._control_of, self._choice_of)
+        if self.kind == "box":
+            arr = self._box_rows(actions)
+            control = arr[:, :-1].astype(self.core.control_space.dtype)
+            x = arr[:, -1].astype(np.float64)
+            return control, (x[:, None] > self._bins).sum(axis=1).astype(np.int64)
+        control, choice = self._tuple_parts(actions)
+        return control, choice.astype(np.int64)
+
+
+class BatchMacroSensorCodec(_BatchCodec):
+    """Decodes a batch of macro-interface actions with ``m`` sensors into
+    ``(controls, k, sensor)``, ``1 <= k <= K``, ``1 <= sensor <= m``.
+
+    The batched form of :class:`~acnomdp_envs.actions.MacroSensorCodec` (``m = 1``:
+    today's encodings, the sensor is 1).
+
+    Example:
+        >>> core = MacroSensorCodec(spaces.Discrete(2), "flat", max_repeat=3, sensors=2)
+        >>> controls, k, sensor = BatchMacroSensorCodec(core, 2).decode([1, 7])
+        >>> controls.tolist(), k.tolist(), sensor.tolist()
+        ([1, 1], [1, 1], [1, 2])
+    """
+
+    def __init__(self, core: MacroSensorCodec, num_envs: int) -> None:
+        super().__init__(core, num_envs)
+        self.max_repeat = core.max_repeat
+        self.m = core.m
+        if self.kind == "discrete":
+            decoded = [core.decode(a) for a in range(int(core.space.n))]  # type: ignore[attr-defined]
+            self._control_of = np.array([c for c, _, _ in decoded], np.int64)
+            self._k_of = np.array([k for _, k, _ in decoded], np.int64)
+            self._sensor_of = np.array([s for _, _, s in decoded], np.int64)
+
+    def _k_of_entry(self, x: npt.NDArray[Any]) -> IntArray:
+        x = x.astype(np.float64)
+        k: IntArray = np.minimum(self.max_repeat, 1 + np.floor(x * self.max_repeat)).astype(
+            np.int64
+        )
+        return k
+
+    def decode(self, actions: Any) -> tuple[Any, IntArray, IntArray]:
+        """``(controls, k, sensor)`` for a batch; raises ``InvalidActionError`` if invalid."""
+        ones = np.ones(self.num_envs, np.int64)
+        if self.kind == "discrete":
+            control, k = self._lookup(actions, self._control_of, self._k_of)
+            sensor = self._sensor_of.take(np.asarray(actions)) if self.m > 1 else ones
+            return control, k, sensor
+        if self.kind == "box":
+            arr = self._box_rows(actions)
+            if self.m == 1:
+                control = arr[:, :-1].astype(self.core.control_space.dtype)
+                return control, self._k_of_entry(arr[:, -1]), ones
+            control = arr[:, :-2].astype(self.core.control_space.dtype)
+            y = arr[:, -1].astype(np.float64)
+            sensor = np.minimum(self.m, 1 + np.floor(y * self.m)).astype(np.int64)
+            return control, self._k_of_entry(arr[:, -2]), sensor
+        if self.m == 1:
+            control, k = self._tuple_parts(actions)
+            return control, k.astype(np.int64), ones
+        if not isinstance(actions, (tuple, list)) or len(actions) != 3:
+            raise self.invalid(actions)
+        parts = [np.asarray(a) for a in actions]
+        assert isinstance(self.space, spaces.Tuple)
+        if not all(space.contains(part) for space, part in zip(self.space, parts, strict=True)):
+            raise self.invalid(actions)
+        return parts[0], parts[1].astype(np.int64), parts[2].astype(np.int64)
