@@ -7,7 +7,8 @@ ale-py's 84x84 grayscale frame-stack protocol, over one ``AtariVectorEnv(num_env
 for the measure interface (every sub-env steps on every call, so ale-py's own thread
 pool is the fastest base) and over :class:`~acnomdp_envs.vector.AtariBatchVectorEnv`
 lanes, which can wait, for the macro interface or a time limit; all under
-:class:`~acnomdp_envs.vector.ACNOMDPVectorWrapper`. Lane ``i`` plays exactly like sub-env
+:class:`~acnomdp_envs.vector.ACNOMDPVectorWrapper` (with ``sensors=``:
+:class:`~acnomdp_envs.vector.SensorVectorWrapper`). Lane ``i`` plays exactly like sub-env
 ``i`` of ``AtariVectorEnv``, so both give the same trajectories. The time limit is the
 layer's, in env steps, as for the single env.
 """
@@ -21,6 +22,7 @@ from gymnasium.vector import VectorEnv
 from acnomdp_envs.config import INTERFACES, ACNOMDPSettings, Unpack, check_choice
 from acnomdp_envs.defaults import TASKS, resolve_task
 from acnomdp_envs.registration import has_batched_implementation
+from acnomdp_envs.vector.sensor_wrapper import vector_layer
 from acnomdp_envs.vector.wrapper import ACNOMDPVectorWrapper
 
 
@@ -85,4 +87,4 @@ def make_acnomdp_vector(
             base = import_atari_vector_env()(game, num_envs, **protocol)
         else:  # sub-envs must be able to wait (macro) or be reset alone (a time limit)
             base = AtariBatchVectorEnv(game, num_envs, **protocol)
-    return ACNOMDPVectorWrapper(base, cost, interface=interface, **resolved)  # type: ignore[arg-type]
+    return vector_layer(base, cost, interface=interface, **resolved)  # type: ignore[arg-type]

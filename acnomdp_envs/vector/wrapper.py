@@ -35,6 +35,7 @@ object array of tuples instead (Gymnasium's stacking of the single envs' infos),
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import gymnasium as gym
@@ -68,6 +69,7 @@ from acnomdp_envs.info import (
     STEP_REWARDS,
 )
 from acnomdp_envs.rules.measurement import MEASUREMENT_RULES
+from acnomdp_envs.rules.sensors import SensorSuite
 from acnomdp_envs.seeding import STICKY_BLOCK, fill_rng, sticky_rng, sub_env_seeds
 from acnomdp_envs.streams import StreamPool
 from acnomdp_envs.vector.accounting import BatchAccountant
@@ -121,12 +123,6 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         super().__init__(env)
         self.config = ACNOMDPConfig(cost=cost, **settings).with_interface_defaults(interface)
         cfg = self.config
-        if cfg.sensors is not None:
-            raise ValueError(
-                "sensors= has no batched form in the AC-NOMDP vector layer yet; use "
-                "gym.make_vec(..., vectorization_mode='sync') (sub-env i plays exactly "
-                "like a single env reset with seed + i)"
-            )
         self.interface: Interface = interface
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         if AutoresetMode(mode) != AutoresetMode.NEXT_STEP:
@@ -144,30 +140,11 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
                 f"sub-env, or put the time limit in the base env (it counts env steps)."
             )
         n = self.num_envs
-        self._codec: BatchMeasureCodec | BatchMacroCodec
-        if interface == "measure":
-            self._codec = BatchMeasureCodec(
-                MeasureActionCodec(env.single_action_space, cfg.action_encoding), n
-            )
-        else:
-            self._codec = BatchMacroCodec(
-                MacroActionCodec(env.single_action_space, cfg.action_encoding, cfg.max_repeat), n
-            )
+        self._build_parts(cfg)
         self.single_action_space = self._codec.single_space
         self.action_space = self._codec.space
-        self._formatter = BatchObservationFormatter(
-            env.single_observation_space,
-            cfg.stale,
-            bool(cfg.obs_flag),
-            cfg.obs_mode,
-            cfg.noise_std,
-            n,
-        )
         self.single_observation_space = self._formatter.single_observation_space
         self.observation_space = self._formatter.observation_space
-        self._accountant = BatchAccountant(
-            n, cfg.cost, cfg.cost_model, cfg.reward_mode, one_step=interface == "measure"
-        )
         self.metadata = {**env.metadata, "autoreset_mode": AutoresetMode.NEXT_STEP}
         #: Which env steps of a decision are measured (the interface's rule).
         self._rule = MEASUREMENT_RULES[interface]()
@@ -200,6 +177,40 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         #: The base env's info of the most recent vector step (env-side only).
         self.last_base_info: dict[str, Any] = {}
 
+    def _build_parts(self, cfg: ACNOMDPConfig) -> None:
+        """Build the codec, the formatter and the accountant of ``cfg`` (no sensors, or
+        one exact sensor of every feature: exactly the env at ``cost = price``)."""
+        env, n = self.env, self.num_envs
+        if cfg.sensors is not None:
+            suite = SensorSuite(cfg.sensors, env.single_observation_space)
+            if not suite.plain:
+                raise ValueError(
+                    "ACNOMDPVectorWrapper takes no sensors= (but one exact sensor of every "
+                    "feature); wrap with acnomdp_envs.vector.SensorVectorWrapper, or call "
+                    "gym.make_vec(id, sensors=...), which picks it"
+                )
+            cfg = dataclasses.replace(cfg, cost=suite.prices[0], sensors=None)
+        self._codec: Any
+        if self.interface == "measure":
+            self._codec = BatchMeasureCodec(
+                MeasureActionCodec(env.single_action_space, cfg.action_encoding), n
+            )
+        else:
+            self._codec = BatchMacroCodec(
+                MacroActionCodec(env.single_action_space, cfg.action_encoding, cfg.max_repeat), n
+            )
+        self._formatter: Any = BatchObservationFormatter(
+            env.single_observation_space,
+            cfg.stale,
+            bool(cfg.obs_flag),
+            cfg.obs_mode,
+            cfg.noise_std,
+            n,
+        )
+        self._accountant: BatchAccountant = BatchAccountant(
+            n, cfg.cost, cfg.cost_model, cfg.reward_mode, one_step=self.interface == "measure"
+        )
+
     # ------------------------------------------------------------------ truth
     @property
     def ground_truth(self) -> tuple[EpisodeGroundTruth, ...]:
@@ -225,15 +236,11 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         formatter = self._formatter
         for i, s in enumerate(sub_env_seeds(seed, n)):
             if s is not None:
-                self._rngs[i] = fill_rng(s)
-                formatter.set_rng(i, self._rngs[i])
-                if self._sticky:
-                    self._sticky_pool.replace(i, sticky_rng(s))
+                self._seed_sub_env(i, s)
         self._has_prev = np.zeros(n, np.bool_)
         formatter.start_episodes(np.ones(n, np.bool_))
         self._accountant.reset()
         everything = np.ones(n, np.bool_)
-        formatter.write(np.asarray(obs), everything)
         self._prev_done = np.zeros(n, np.bool_)
         self._any_reset = False
         self._since = np.zeros(n, np.int64)
@@ -253,7 +260,20 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             BASE_INFO: visible_rows(base_info, everything),
             MASK[BASE_INFO]: self._all,
         }
-        return formatter.build(everything, self._since), info
+        return self._reset_observation(np.asarray(obs)), info
+
+    def _seed_sub_env(self, i: int, seed: int) -> None:
+        """Sub-env ``i`` draws from a single env's streams of ``seed`` from now on."""
+        self._rngs[i] = fill_rng(seed)
+        self._formatter.set_rng(i, self._rngs[i])
+        if self._sticky:
+            self._sticky_pool.replace(i, sticky_rng(seed))
+
+    def _reset_observation(self, obs: npt.NDArray[Any]) -> Any:
+        """The batch of a reset's observations (every row measured and exact)."""
+        everything = np.ones(self.num_envs, np.bool_)
+        self._formatter.write(obs, everything)
+        return self._formatter.build(everything, self._since)
 
     # ------------------------------------------------------------------- step
     def _sticky_controls(self, control: npt.NDArray[Any], rows: BoolArray) -> npt.NDArray[Any]:
