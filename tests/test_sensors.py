@@ -26,6 +26,15 @@ from acnomdp_envs.actions import (
     MeasureSensorCodec,
 )
 from acnomdp_envs.rules.sensors import Confusion, Gaussian, Sensor
+from acnomdp_envs.vector import (
+    ACNOMDPVectorWrapper,
+    BatchMacroSensorCodec,
+    BatchMeasureSensorCodec,
+    CartPoleBatchVectorEnv,
+    SensorVectorWrapper,
+    ground_truths,
+    vector_layer,
+)
 from tests.utils import (
     CLASSIC_IDS,
     COST_MODELS,
@@ -33,7 +42,9 @@ from tests.utils import (
     REWARD_MODES,
     STALE_FILLS,
     assert_same,
+    compare_with_singles,
     property_settings,
+    row_of,
     task_of,
     two_sensors,
 )
@@ -290,27 +301,153 @@ def test_gym_make_names_the_bad_sensor_setting(sensors: Any, extra: Any, match: 
         gym.make("ACNOMDP-CartPole-v0", sensors=sensors, **extra)
 
 
-def test_make_vec_batched_refuses_sensors_and_sync_plays_the_single_envs() -> None:
-    sensors = two_sensors("ACNOMDP-CartPole-v0")
-    with pytest.raises(ValueError, match="vectorization_mode='sync'"):
-        gym.make_vec("ACNOMDP-CartPole-v0", num_envs=2, sensors=sensors)
-    envs = gym.make_vec(
-        "ACNOMDP-CartPole-v0", num_envs=2, vectorization_mode="sync", sensors=sensors
-    )
-    singles = [gym.make("ACNOMDP-CartPole-v0", sensors=sensors) for _ in range(2)]
-    obs, _ = envs.reset(seed=10)
-    for i, single in enumerate(singles):
-        assert_same(single.reset(seed=10 + i)[0], obs[i])
-    rng = np.random.default_rng(0)
-    for _ in range(15):
-        actions = rng.integers(0, 6, 2)
-        obs, rew, term, trunc, info = envs.step(actions)
-        for i, single in enumerate(singles):
-            o, r, te, tr, inf = single.step(int(actions[i]))
-            assert_same(o, obs[i])
-            assert r == rew[i] and inf["sensor"] == info["sensor"][i]
-        if (term | trunc).any():
-            break
+# ---------------------------------------------------------------- the batched vector layer
+#: CartPole's sensors: exact; noisy on two features; one feature, the reward hidden.
+CARTPOLE_SENSORS = [
+    Sensor("exact", 1.1),
+    Sensor("pos", 0.3, Gaussian((0.05, 0.0, 0.01, 0.0)), features=(0, 2)),
+    Sensor("angle", 0.1, features=(2,), reveals_reward=False),
+]
+VECTOR_CONFIGS: list[dict[str, Any]] = [
+    {},
+    {"cost_model": "penalty", "reward_mode": "defer"},
+    {"reward_mode": "reveal", "stale": "zeros"},
+    {"stale": "random"},
+    {"stale": "noisy", "noise_std": 0.3, "reward_mode": "defer"},
+    {"obs_mode": "dict"},
+    {"obs_flag": False},
+    {"action_encoding": "tuple"},
+    {"time_limit": 7, "reward_mode": "defer"},
+    {"sticky_actions": 0.3, "stale": "noisy"},
+    {"sensors": [Sensor("noisy", 0.3, Gaussian(0.05))]},  # one sensor of every feature
+    {"sensors": [Sensor("dark", 0.2, reveals_reward=False)], "reward_mode": "defer"},
+    {"sensors": [Sensor("half", 0.2, features=(1, 3))], "obs_mode": "dict"},
+]
+
+
+@pytest.mark.parametrize("interface", INTERFACES)
+@pytest.mark.parametrize("kwargs", VECTOR_CONFIGS, ids=str)
+def test_batched_vector_sensors_equal_single_envs(interface: str, kwargs: dict[str, Any]) -> None:
+    """make_vec's batched CartPole with sensors, row by row, equals single envs seeded
+    seed + i: observations, rewards, flags, infos (``sensor`` included) and the ground
+    truth, step for step, autoresets included."""
+    kwargs = {"sensors": CARTPOLE_SENSORS, "interface": interface, **kwargs}
+    envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=3, **kwargs)
+    assert isinstance(envs, SensorVectorWrapper)
+    singles = [gym.make("ACNOMDP-CartPole-v0", **kwargs) for _ in range(3)]
+    assert envs.single_observation_space == singles[0].observation_space
+    assert envs.single_action_space == singles[0].action_space
+    assert compare_with_singles(envs, singles, seed=7, steps=90, k_max=3) > 0
+    assert isinstance(ground_truths(envs)[0], SensorGroundTruth)
+
+
+@property_settings(10)
+@given(
+    interface=st.sampled_from(INTERFACES),
+    model=st.sampled_from(COST_MODELS),
+    mode=st.sampled_from(REWARD_MODES),
+    stale=st.sampled_from(STALE_FILLS),
+    chosen=st.lists(st.integers(0, 2), min_size=1, max_size=3, unique=True),
+    seed=st.integers(0, 2**16),
+)
+def test_batched_vector_sensors_equal_single_envs_for_any_setting(
+    interface: str, model: str, mode: str, stale: str, chosen: list[int], seed: int
+) -> None:
+    """Hypothesis over the interface, payment, fill, a subset of the sensors and the seed."""
+    sensors = [CARTPOLE_SENSORS[j] for j in chosen]
+    kwargs = {
+        "sensors": sensors,
+        "interface": interface,
+        "cost_model": model,
+        "reward_mode": mode,
+        "stale": stale,
+    }
+    envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=3, **kwargs)
+    singles = [gym.make("ACNOMDP-CartPole-v0", **kwargs) for _ in range(3)]
+    compare_with_singles(envs, singles, seed=seed, steps=30, k_max=3)
+
+
+def test_make_vec_batched_sensors_equal_sync_bit_for_bit() -> None:
+    """The batched layer and ``vectorization_mode="sync"``: the same batches and infos
+    (the ``sensor`` key as SyncVectorEnv stacks it: an object array and its mask)."""
+    kwargs: dict[str, Any] = {"sensors": CARTPOLE_SENSORS, "reward_mode": "defer"}
+    a = gym.make_vec("ACNOMDP-CartPole-v0", 4, vectorization_mode="sync", **kwargs)
+    b = gym.make_vec("ACNOMDP-CartPole-v0", 4, **kwargs)
+    for x, y in zip(a.reset(seed=5), b.reset(seed=5), strict=True):
+        assert_same(x, y)
+    a.action_space.seed(1)
+    for _ in range(60):
+        actions = a.action_space.sample()
+        for x, y in zip(a.step(actions), b.step(actions), strict=True):
+            assert_same(x, y)
+        assert ground_truths(a) == ground_truths(b)
+
+
+def test_make_vec_one_exact_sensor_is_the_plain_batched_layer_at_its_price() -> None:
+    plain = gym.make_vec("ACNOMDP-CartPole-v0", 2, cost=0.7)
+    sensed = gym.make_vec("ACNOMDP-CartPole-v0", 2, sensors=[Sensor("only", 0.7)])
+    assert type(sensed) is ACNOMDPVectorWrapper
+    for x, y in zip(plain.reset(seed=3), sensed.reset(seed=3), strict=True):
+        assert_same(x, y)
+    plain.action_space.seed(0)
+    for _ in range(40):
+        actions = plain.action_space.sample()
+        for x, y in zip(plain.step(actions), sensed.step(actions), strict=True):
+            assert_same(x, y)
+    assert ground_truths(plain) == ground_truths(sensed)
+
+
+def test_vector_layers_name_the_wrapper_that_takes_the_sensors() -> None:
+    with pytest.raises(ValueError, match="SensorVectorWrapper"):
+        ACNOMDPVectorWrapper(CartPoleBatchVectorEnv(2, None), 1.0, sensors=CARTPOLE_SENSORS)
+    with pytest.raises(ValueError, match="ACNOMDPVectorWrapper"):
+        SensorVectorWrapper(CartPoleBatchVectorEnv(2, None), 1.0, sensors=[Sensor("x", 0.5)])
+    with pytest.raises(ValueError, match="needs sensors"):
+        SensorVectorWrapper(CartPoleBatchVectorEnv(2, None), 1.0)
+
+
+def test_generic_sensor_layer_over_a_sync_env_equals_the_single_envs() -> None:
+    """A Discrete observation read through a confusion matrix, over a plain vector env
+    (the base's observation batch, not ``observe``): each row is a single env's.
+
+    (Not slippery: SyncVectorEnv types a step's ``prob`` by its first row, and a reset
+    row's ``prob`` is the int 1, which would round a slippery step's 1/3 to 0.)"""
+    blurry = Confusion(0.7 * np.eye(16) + 0.3 * np.roll(np.eye(16), 1, axis=1))
+    sensors = [Sensor("exact", 0.1), Sensor("blurry", 0.02, blurry)]
+
+    def lake() -> gym.Env[Any, Any]:
+        return gym.make("FrozenLake-v1", is_slippery=False)
+
+    base = gym.vector.SyncVectorEnv([lake for _ in range(3)])
+    envs = vector_layer(base, 0.0, sensors=sensors, obs_mode="dict")
+    singles = [MeasureWrapper(lake(), 0.0, sensors=sensors, obs_mode="dict") for _ in range(3)]
+    assert compare_with_singles(envs, singles, seed=2, steps=120, k_max=1) > 0
+
+
+@property_settings(40)
+@given(
+    m=st.integers(1, 3),
+    control=st.sampled_from([spaces.Discrete(3), spaces.Box(-1.0, 1.0, (2,))]),
+    encoding=st.sampled_from(["flat", "tuple"]),
+    seed=st.integers(0, 2**16),
+)
+def test_batched_sensor_codecs_equal_the_core_codecs(
+    m: int, control: spaces.Space[Any], encoding: str, seed: int
+) -> None:
+    """Every row of a batched decode is the core codec's decode of that row's action."""
+    measure = MeasureSensorCodec(control, encoding, m)  # type: ignore[arg-type]
+    macro = MacroSensorCodec(control, encoding, 3, m)  # type: ignore[arg-type]
+    for core, batched in (
+        (measure, BatchMeasureSensorCodec(measure, 4)),
+        (macro, BatchMacroSensorCodec(macro, 4)),
+    ):
+        batched.space.seed(seed)
+        actions = batched.space.sample()
+        parts = batched.decode(actions)
+        for i in range(4):
+            expected = core.decode(row_of(actions, i))
+            for got, want in zip(parts, expected, strict=True):
+                assert np.array_equal(np.asarray(got[i]), np.asarray(want)), (i, got, want)
 
 
 def test_multiagent_sensors_per_agent() -> None:

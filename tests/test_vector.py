@@ -32,6 +32,7 @@ from acnomdp_envs import InvalidActionError, MacroWrapper, MeasureWrapper, Rewar
 from acnomdp_envs.actions import MacroActionCodec, MeasureActionCodec
 from acnomdp_envs.defaults import TASKS
 from acnomdp_envs.envs.atari import vector_protocol
+from acnomdp_envs.rules.sensors import Gaussian, Sensor
 from acnomdp_envs.vector import (
     ATARI_VECTOR_PROTOCOL,
     ACNOMDPVectorWrapper,
@@ -41,6 +42,7 @@ from acnomdp_envs.vector import (
     BatchMeasureCodec,
     CartPoleBatchVectorEnv,
     PausableVectorEnv,
+    SensorVectorWrapper,
     StreamPool,
     ground_truths,
 )
@@ -55,6 +57,7 @@ from tests.utils import (  # noqa: E402
     INTERFACES,
     REWARD_MODES,
     assert_same,
+    compare_with_singles,
     property_settings,
 )
 
@@ -71,15 +74,6 @@ SHORT_PONG: dict[str, Any] = {"max_num_frames_per_episode": 240}
 # ---------------------------------------------------------------------------
 # Comparing a vector env with single envs
 # ---------------------------------------------------------------------------
-def _row(batch: Any, i: int) -> Any:
-    """Sub-env ``i``'s part of a batch (a dict, a tuple of batches or an array)."""
-    if isinstance(batch, dict):
-        return {k: _row(v, i) for k, v in batch.items()}
-    if isinstance(batch, tuple):
-        return tuple(_row(v, i) for v in batch)
-    return batch[i]
-
-
 class LaneEnv(gym.Env[np.ndarray, int]):
     """A single env with AtariVectorEnv's protocol: ``AtariVectorEnv(num_envs=1)``."""
 
@@ -98,62 +92,6 @@ class LaneEnv(gym.Env[np.ndarray, int]):
         obs, r, te, tr, info = self.lane.step(np.array([action]))
         base_info = {k: v[0] for k, v in info.items() if k != "env_id"}
         return obs[0], float(r[0]), bool(te[0]), bool(tr[0]), base_info
-
-
-def _check_row(vinfo: dict[str, Any], i: int, single: dict[str, Any], k_max: int) -> None:
-    """Row ``i`` of a vector info is the single env's info (present keys, values)."""
-    shown = {k for k in vinfo if not k.startswith("_") and vinfo[f"_{k}"][i]}
-    assert shown == set(single), shown ^ set(single)
-    for key, value in single.items():
-        if key == "base_info":
-            got = vinfo[key]
-            base = {k: got[k][i] for k in got if not k.startswith("_") and k != "env_id"}
-            assert all(got[f"_{k}"][i] for k in base)
-            assert base.keys() == value.keys()
-            for k in base:
-                assert np.array_equal(base[k], value[k]), (key, k)
-            continue
-        got = vinfo[key][i]
-        if key == "step_rewards":
-            assert tuple(got[: len(value)]) == value and not got[len(value) : k_max].any()
-        else:
-            assert got == value, (key, got, value)
-
-
-def _compare_with_singles(
-    envs: Any, singles: list[gym.Env[Any, Any]], seed: int, steps: int, k_max: int
-) -> int:
-    """Drive ``envs`` and ``singles`` (NEXT_STEP autoreset by hand) and compare all rows.
-
-    Returns how many autoresets happened (the tests want some).
-    """
-    n = envs.num_envs
-    obs, info = envs.reset(seed=seed)
-    outs = [s.reset(seed=seed + i) for i, s in enumerate(singles)]
-    for i, (o, inf) in enumerate(outs):
-        assert_same(_row(obs, i), o, f"reset obs {i}")
-        _check_row(info, i, inf, k_max)
-    envs.action_space.seed(seed)
-    ended = [False] * n
-    resets = 0
-    for t in range(steps):
-        actions = envs.action_space.sample()
-        obs, reward, terminated, truncated, info = envs.step(actions)
-        assert reward.dtype == np.float64 and terminated.dtype == np.bool_
-        truths = ground_truths(envs)
-        for i, single in enumerate(singles):
-            if ended[i]:
-                o, inf = single.reset()
-                r, te, tr = 0.0, False, False
-                resets += 1
-            else:
-                o, r, te, tr, inf = single.step(_row(actions, i))
-            assert_same(_row(obs, i), o, f"obs t={t} i={i}")
-            assert (reward[i], terminated[i], truncated[i]) == (r, te, tr), (t, i)
-            _check_row(info, i, inf, k_max)
-            assert truths[i] == single.get_wrapper_attr("ground_truth"), (t, i)
-            ended[i] = te or tr
-    return resets
 
 
 # ---------------------------------------------------------------------------
@@ -248,7 +186,7 @@ def test_batched_cartpole_sub_envs_equal_single_envs(kwargs: dict[str, Any]) -> 
     k_max = kwargs.get("max_repeat", 3)
     assert envs.single_observation_space == singles[0].observation_space
     assert envs.single_action_space == singles[0].action_space
-    assert _compare_with_singles(envs, singles, seed=11, steps=80, k_max=k_max) > 0
+    assert compare_with_singles(envs, singles, seed=11, steps=80, k_max=k_max) > 0
 
 
 @settings(FAST, max_examples=12)
@@ -272,7 +210,7 @@ def test_batched_cartpole_equals_single_envs_for_any_sticky_p(
     }
     envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=3, **kwargs)
     singles = [gym.make("ACNOMDP-CartPole-v0", **kwargs) for _ in range(3)]
-    _compare_with_singles(envs, singles, seed=seed, steps=30, k_max=3)
+    compare_with_singles(envs, singles, seed=seed, steps=30, k_max=3)
 
 
 def _info_normalised(info: dict[str, Any], k_max: int) -> dict[str, Any]:
@@ -340,7 +278,29 @@ def test_vector_atari_sub_envs_equal_single_envs_of_the_same_protocol(
         == singles[0].observation_space
         == spaces.Box(0, 255, (4, 85 if interface == "measure" else 84, 84), np.uint8)
     )
-    assert _compare_with_singles(envs, singles, seed=3, steps=70, k_max=3) > 0
+    assert compare_with_singles(envs, singles, seed=3, steps=70, k_max=3) > 0
+
+
+@pytest.mark.parametrize("interface", INTERFACES)
+def test_vector_atari_with_sensors_equals_single_envs_of_the_same_protocol(interface: str) -> None:
+    """Vector Pong with an exact and a noisy sensor (measure: AtariVectorEnv; macro:
+    lanes) == single lanes: one flag column per sensor, noise drawn per sub-env, the
+    base info (lives, frame numbers) shown only after the exact sensor's readings."""
+    protocol = vector_protocol(TASKS["Pong"].base_kwargs, SHORT_PONG)
+    game = protocol.pop("game")
+    sensors = [Sensor("exact", 0.001), Sensor("noisy", 0.0002, Gaussian(8.0))]
+    envs = gym.make_vec(
+        "ACNOMDP-Pong-v0", 2, interface=interface, base_kwargs=SHORT_PONG, sensors=sensors
+    )
+    assert isinstance(envs, SensorVectorWrapper)
+    wrapper = MeasureWrapper if interface == "measure" else MacroWrapper
+    singles = [wrapper(LaneEnv(game, **protocol), 0.0, sensors=sensors) for _ in range(2)]
+    assert (
+        envs.single_observation_space
+        == singles[0].observation_space
+        == spaces.Box(0, 255, (4, 86 if interface == "measure" else 84, 84), np.uint8)
+    )
+    assert compare_with_singles(envs, singles, seed=3, steps=70, k_max=3) > 0
 
 
 def test_atari_lanes_play_like_atari_vector_env() -> None:
@@ -599,7 +559,7 @@ def test_generic_layer_over_a_sync_env_equals_the_single_envs(sticky: float) -> 
     kw: dict[str, Any] = {"reward_mode": "defer", "stale": "zeros", "sticky_actions": sticky}
     envs = ACNOMDPVectorWrapper(raw, cost=1.1, **kw)
     singles = [MeasureWrapper(gym.make("CartPole-v1"), cost=1.1, **kw) for _ in range(3)]
-    assert _compare_with_singles(envs, singles, seed=2, steps=120, k_max=3) > 0
+    assert compare_with_singles(envs, singles, seed=2, steps=120, k_max=3) > 0
 
 
 def test_sticky_box_controls_over_a_sync_env_equal_the_single_envs() -> None:
@@ -610,7 +570,7 @@ def test_sticky_box_controls_over_a_sync_env_equal_the_single_envs() -> None:
     singles = [
         MeasureWrapper(gym.make("Pendulum-v1"), cost=-1.0, sticky_actions=0.5) for _ in range(2)
     ]
-    assert _compare_with_singles(envs, singles, seed=4, steps=210, k_max=3) > 0
+    assert compare_with_singles(envs, singles, seed=4, steps=210, k_max=3) > 0
     truth = ground_truths(envs)[0]
     assert truth.sticky_repeats > 0 and isinstance(truth.step_control[0], tuple)
 

@@ -1,5 +1,6 @@
 """Shared test utilities: the registered ids, the settings' values, one equality helper,
-the loader of ``scripts/`` modules.
+the loader of ``scripts/`` modules, and the row-by-row comparison of a vector env with
+single envs (:func:`compare_with_singles`, used by the vector and the sensor tests).
 
 Modelled on Minigrid's ``tests/utils.py``: the ids come from the Gymnasium registry
 (what a user can ``gym.make``), the settings' allowed values from the package's own
@@ -29,6 +30,7 @@ import acnomdp_envs  # noqa: F401  (registers the ids)
 from acnomdp_envs import rules
 from acnomdp_envs.config import Interface
 from acnomdp_envs.defaults import TASKS, TaskDefaults
+from acnomdp_envs.vector.wrapper import ground_truths
 
 #: Every registered single-agent AC-NOMDP id.
 ALL_IDS: list[str] = sorted(i for i in gym.registry if i.startswith("ACNOMDP-"))
@@ -151,3 +153,73 @@ def two_sensors(env_id: str) -> list[Any]:
     std = tuple(float(0.05 * s) for s in span)
     even = tuple(range(0, space.shape[0], 2))
     return [exact, Sensor("cheap", cost / 4, Gaussian(std), features=even)]
+
+
+# ---------------------------------------------------------------- vector vs single envs
+def row_of(batch: Any, i: int) -> Any:
+    """Sub-env ``i``'s part of a batch (a dict, a tuple of batches or an array)."""
+    if isinstance(batch, dict):
+        return {k: row_of(v, i) for k, v in batch.items()}
+    if isinstance(batch, tuple):
+        return tuple(row_of(v, i) for v in batch)
+    return batch[i]
+
+
+def check_info_row(vinfo: dict[str, Any], i: int, single: dict[str, Any], k_max: int) -> None:
+    """Row ``i`` of a vector info is the single env's info (present keys, values)."""
+    shown = {k for k in vinfo if not k.startswith("_") and vinfo[f"_{k}"][i]}
+    assert shown == set(single), shown ^ set(single)
+    for key, value in single.items():
+        if key == "base_info":
+            got = vinfo[key]
+            base = {
+                k: got[k][i]
+                for k in got
+                if not k.startswith("_") and k != "env_id" and got[f"_{k}"][i]
+            }
+            assert base.keys() == value.keys()
+            for k in base:
+                assert np.array_equal(base[k], value[k]), (key, k)
+            continue
+        got = vinfo[key][i]
+        if key == "step_rewards":
+            assert tuple(got[: len(value)]) == value and not got[len(value) : k_max].any()
+        else:
+            assert got == value, (key, got, value)
+
+
+def compare_with_singles(
+    envs: Any, singles: list[gym.Env[Any, Any]], seed: int, steps: int, k_max: int
+) -> int:
+    """Drive ``envs`` and ``singles`` (NEXT_STEP autoreset by hand) and compare all rows:
+    observations, rewards, flags, infos and ground truth, step for step.
+
+    Returns how many autoresets happened (the tests want some).
+    """
+    n = envs.num_envs
+    obs, info = envs.reset(seed=seed)
+    outs = [s.reset(seed=seed + i) for i, s in enumerate(singles)]
+    for i, (o, inf) in enumerate(outs):
+        assert_same(row_of(obs, i), o, f"reset obs {i}")
+        check_info_row(info, i, inf, k_max)
+    envs.action_space.seed(seed)
+    ended = [False] * n
+    resets = 0
+    for t in range(steps):
+        actions = envs.action_space.sample()
+        obs, reward, terminated, truncated, info = envs.step(actions)
+        assert reward.dtype == np.float64 and terminated.dtype == np.bool_
+        truths = ground_truths(envs)
+        for i, single in enumerate(singles):
+            if ended[i]:
+                o, inf = single.reset()
+                r, te, tr = 0.0, False, False
+                resets += 1
+            else:
+                o, r, te, tr, inf = single.step(row_of(actions, i))
+            assert_same(row_of(obs, i), o, f"obs t={t} i={i}")
+            assert (reward[i], terminated[i], truncated[i]) == (r, te, tr), (t, i)
+            check_info_row(info, i, inf, k_max)
+            assert truths[i] == single.get_wrapper_attr("ground_truth"), (t, i)
+            ended[i] = te or tr
+    return resets

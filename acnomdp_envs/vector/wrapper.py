@@ -92,7 +92,10 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         **kwargs: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field
             (``cost_model``, ``reward_mode``, ``stale``, ``noise_std``, ``obs_flag``,
             ``obs_mode``, ``action_encoding``, ``max_repeat``, ``time_limit``,
-            ``sticky_actions``).
+            ``sticky_actions``; ``sensors`` only as one exact sensor of every feature,
+            the env at ``cost = price``: any other sensors need
+            :class:`~acnomdp_envs.vector.SensorVectorWrapper`, which
+            :func:`~acnomdp_envs.vector.vector_layer` and ``make_vec`` pick).
 
     Sub-env ``i`` of ``reset(seed=s)`` draws its stale fills and its sticky-action draws
     from the generators a single env reset with ``s + i`` uses. The env-side truth is
