@@ -216,6 +216,20 @@ class Gaussian(NoiseModel):
         noise = rng.normal(0.0, 1.0, obs.shape) * self._scale()
         return noisy_fill(obs, noise, space)
 
+    def read_batch(
+        self,
+        true_obs: npt.NDArray[Any],
+        rngs: Sequence[np.random.Generator],
+        space: spaces.Space[Any],
+    ) -> npt.NDArray[Any]:
+        # Each row's draw from its own stream (what `read` draws), one fill for the batch.
+        assert isinstance(space, spaces.Box)
+        obs = np.asarray(true_obs)
+        if len(obs) == 0:
+            return obs.copy()
+        draws = np.stack([rng.normal(0.0, 1.0, obs.shape[1:]) for rng in rngs])
+        return noisy_fill(obs, draws * self._scale(), space)
+
 
 @dataclass(frozen=True)
 class Confusion(NoiseModel):
