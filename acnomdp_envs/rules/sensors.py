@@ -226,7 +226,8 @@ class Gaussian(NoiseModel):
         assert isinstance(space, spaces.Box)
         obs = np.asarray(true_obs)
         if len(obs) == 0:
-            return obs.copy()
+            empty: npt.NDArray[Any] = obs.copy()
+            return empty
         draws = np.stack([rng.normal(0.0, 1.0, obs.shape[1:]) for rng in rngs])
         return noisy_fill(obs, draws * self._scale(), space)
 
