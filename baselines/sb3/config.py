@@ -214,6 +214,8 @@ _TABULAR_DQN = DQNParams(
 )
 _TABULAR_PPO = PPOParams(n_steps=64, n_epochs=10, gamma=0.99, gae_lambda=0.95, ent_coef=0.01)
 _TABULAR_RPPO = replace(_TABULAR_PPO, n_epochs=4, net_arch=(64,), lstm_hidden_size=64)
+# LunarLander: RL Zoo's LunarLander PPO settings, 1M env steps. Not trained yet: PPO ran
+# 622 env steps/s here (16,384 steps, 2 shared cores), about 27 min per run.
 _LUNAR_PPO = PPOParams(
     n_envs=16,
     learning_rate=3e-4,
@@ -231,8 +233,8 @@ def _configs() -> dict[tuple[str, Method], SB3Config]:
     table: dict[tuple[str, Method], SB3Config] = {}
     for track, steps, dqn, ppo, rppo in (
         # budgets (DQN, PPO, RecurrentPPO) in env steps, cut to what ran in this session's
-        # CPU time: DQN on CartPole at RL Zoo's 50k, RecurrentPPO (2-4x PPO's cost) at 50k
-        (CARTPOLE_STICKY, (50_000, 100_000, 50_000), _CARTPOLE_DQN, _CARTPOLE_PPO, _CARTPOLE_RPPO),
+        # CPU time: DQN on CartPole at RL Zoo's 50k, RecurrentPPO at PPO's 100k
+        (CARTPOLE_STICKY, (50_000, 100_000, 100_000), _CARTPOLE_DQN, _CARTPOLE_PPO, _CARTPOLE_RPPO),
         (TRAPCHAIN, (20_000, 20_000, 20_000), _TABULAR_DQN, _TABULAR_PPO, _TABULAR_RPPO),
         (
             LUNARLANDER_WIND,
