@@ -20,13 +20,15 @@ Example (an untrained PPO policy, saved and played):
     >>> from baselines.sb3.config import config_for
     >>> obs, act = spaces.Box(-5, 5, (5,), np.float32), spaces.Discrete(4)
     >>> spec = policy_spec(config_for("cartpole-sticky", "ppo"))
-    >>> path = tempfile.mktemp(suffix=".pt")
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = f"{tmp.name}/policy.pt"
     >>> save_policy(build_policy(spec, obs, act), spec, path)
     >>> agent = SB3PolicyAgent(obs, act)
     >>> agent.load(path)
     >>> agent.reset(seed=0)
     >>> int(agent.act([0.0, 0.0, 0.1, 0.0, 1.0])) in range(4)
     True
+    >>> tmp.cleanup()
 """
 
 from __future__ import annotations

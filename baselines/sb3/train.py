@@ -22,9 +22,11 @@ Example (a tiny run):
     >>> from baselines.sb3.config import config_for
     >>> from dataclasses import replace
     >>> cfg = replace(config_for("cartpole-sticky", "ppo"), total_env_steps=512)
-    >>> out = train(cfg, seed=0, out_dir=tempfile.mkdtemp())
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> out = train(cfg, seed=0, out_dir=tmp.name)
     >>> sorted(p.name for p in out.iterdir() if p.is_file())
     ['checkpoint.zip', 'policy.pt', 'summary.json']
+    >>> tmp.cleanup()
 """
 
 from __future__ import annotations
