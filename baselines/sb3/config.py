@@ -232,8 +232,8 @@ _LUNAR_PPO = PPOParams(
 def _configs() -> dict[tuple[str, Method], SB3Config]:
     table: dict[tuple[str, Method], SB3Config] = {}
     for track, steps, dqn, ppo, rppo in (
-        # budgets (DQN, PPO, RecurrentPPO) in env steps, cut to what ran in this session's
-        # CPU time: DQN on CartPole at RL Zoo's 50k, RecurrentPPO at PPO's 100k
+        # budgets (DQN, PPO, RecurrentPPO) in env steps, cut to the CPU time there was:
+        # DQN on CartPole at RL Zoo's 50k, RecurrentPPO at PPO's 100k
         (CARTPOLE_STICKY, (50_000, 100_000, 100_000), _CARTPOLE_DQN, _CARTPOLE_PPO, _CARTPOLE_RPPO),
         (TRAPCHAIN, (20_000, 20_000, 20_000), _TABULAR_DQN, _TABULAR_PPO, _TABULAR_RPPO),
         (
