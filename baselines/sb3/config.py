@@ -214,8 +214,8 @@ _TABULAR_DQN = DQNParams(
 )
 _TABULAR_PPO = PPOParams(n_steps=64, n_epochs=10, gamma=0.99, gae_lambda=0.95, ent_coef=0.01)
 _TABULAR_RPPO = replace(_TABULAR_PPO, n_epochs=4, net_arch=(64,), lstm_hidden_size=64)
-# LunarLander: RL Zoo's LunarLander PPO settings, 1M env steps. Not trained yet: PPO ran
-# 622 env steps/s here (16,384 steps, 2 shared cores), about 27 min per run.
+# LunarLander: RL Zoo's LunarLander PPO settings, 1M env steps (about 27 min per run at
+# the 622 env steps/s measured here); one run was trained, to 311k (baselines/README.md).
 _LUNAR_PPO = PPOParams(
     n_envs=16,
     learning_rate=3e-4,
