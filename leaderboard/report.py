@@ -5,7 +5,7 @@ from __future__ import annotations
 import html
 import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +13,7 @@ import numpy as np
 
 from leaderboard.rasters import MACRO_COLOURS, MACRO_OTHER, MEASURE_COLOURS, raster_data_uri
 from leaderboard.results import ResultFile, ResultFileError, read_results
+from leaderboard.sensor_usage import SensorUsage, html_table, markdown_lines, sensor_usage
 from leaderboard.stats import (
     Interval,
     performance_profile,
@@ -120,6 +121,8 @@ class EntrySummary:
     improvement: Interval | None = None
     #: The evaluation season: the fingerprint of the seed key (``None``: public seeds).
     season: str | None = None
+    #: Per sensor, mean readings and price paid per episode (tracks with sensors).
+    sensors: dict[str, SensorUsage] = field(default_factory=dict)
 
 
 @dataclass
@@ -223,6 +226,11 @@ def official_label(header: dict[str, Any]) -> str:
     return "; ".join(notes)
 
 
+def track_sensor_names(track: Track) -> list[str]:
+    """The names of a track's sensors (its ``env_kwargs["sensors"]``), in order."""
+    return [s["name"] for s in track.env_kwargs.get("sensors", []) if isinstance(s, dict)]
+
+
 def summarise(result: ResultFile, track: Track, reps: int = 20_000) -> EntrySummary:
     """Statistics of one result file. Failed episodes count: as unsuccessful, and at the
     track's ``failure_score`` in both returns (so failing on purpose never pays)."""
@@ -266,6 +274,7 @@ def summarise(result: ResultFile, track: Track, reps: int = 20_000) -> EntrySumm
         run=result.header["run"],
         normalized=_normalized(track, stats["costed_return"]["mean"]) if stats else None,
         season=result.header.get("key_fingerprint"),
+        sensors=sensor_usage(ok, track_sensor_names(track)),
     )
 
 
@@ -498,6 +507,9 @@ def markdown_table(track: Track, summaries: list[EntrySummary]) -> str:
     if failures:
         lines += ["", "Failed episodes:"]
         lines += [f"- {md(e)}: {md(r)}" for e, r in failures[:50]]
+    usage = markdown_lines([(entry_name(s), s.sensors) for s in ranked], md)
+    if usage:
+        lines += ["", *usage]
     return "\n".join(lines)
 
 
@@ -703,6 +715,8 @@ def _html_track(
         )
     if ranked:
         body.append("</tbody></table></div>")
+        usage = [(entry_name(s), s.sensors) for s in ranked]
+        body.append(html_table(usage, f"sensors-{track.name}"))
     incomplete = [s for s in summaries if not s.complete]
     if incomplete:
         items = "".join(

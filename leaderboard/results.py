@@ -91,6 +91,10 @@ OK_FIELDS: dict[str, Any] = {
     "truncated": bool,
     "raster": str,
 }
+#: Fields of an ok episode on a track with sensors (checked when present; older files
+#: and tracks without sensors have none): per sensor name, its readings and the price
+#: paid for them in the episode, from the env-side ``SensorGroundTruth``.
+SENSOR_FIELDS: dict[str, Any] = {"sensor_readings": dict, "sensor_price_paid": dict}
 EPISODE_FIELDS: dict[str, Any] = {
     "type": str,
     "seed": int,
@@ -196,6 +200,26 @@ def _check_header(header: dict[str, Any], where: str) -> None:
         raise ResultFileError(f"{where}: invalid header field(s) {bad}")
 
 
+def _check_sensor_fields(record: dict[str, Any], where: str) -> None:
+    """Per-sensor readings and price paid, when present: both or neither, the same
+    sensor names, readings non-negative integers summing to ``measurements``."""
+    present = [name for name in SENSOR_FIELDS if name in record]
+    if not present:
+        return
+    if len(present) != len(SENSOR_FIELDS):
+        raise ResultFileError(f"{where}: fields {sorted(SENSOR_FIELDS)} come together")
+    _check_fields(record, SENSOR_FIELDS, where)
+    readings, paid = record["sensor_readings"], record["sensor_price_paid"]
+    if not readings or set(readings) != set(paid):
+        raise ResultFileError(f"{where}: sensor readings and price paid name other sensors")
+    if any(not _is_type(n, int) or n < 0 for n in readings.values()):
+        raise ResultFileError(f"{where}: sensor readings must be non-negative integers")
+    if any(not _is_type(v, NUMBER) or not math.isfinite(v) for v in paid.values()):
+        raise ResultFileError(f"{where}: sensor price paid must be finite numbers")
+    if sum(readings.values()) != record["measurements"]:
+        raise ResultFileError(f"{where}: sensor readings do not add up to measurements")
+
+
 def _check_episode(record: dict[str, Any], interface: str, where: str) -> None:
     _check_fields(record, EPISODE_FIELDS, where)
     if record["status"] == "ok":
@@ -211,13 +235,14 @@ def _check_episode(record: dict[str, Any], interface: str, where: str) -> None:
             raise ResultFileError(f"{where}: raster does not match the episode")
         if not 0 <= record["measurements"] <= steps or not 0 < record["decisions"] <= steps:
             raise ResultFileError(f"{where}: inconsistent counts")
+        _check_sensor_fields(record, where)
     elif record["status"] == "failed":
         reason = record["reason"]
         if not isinstance(reason, str) or not reason or len(reason) > MAX_REASON:
             raise ResultFileError(
                 f"{where}: a failed episode needs a reason of 1-{MAX_REASON} chars"
             )
-        if any(record.get(name) is not None for name in OK_FIELDS):
+        if any(record.get(name) is not None for name in (*OK_FIELDS, *SENSOR_FIELDS)):
             raise ResultFileError(f"{where}: a failed episode carries scores")
     else:
         raise ResultFileError(f"{where}: status must be 'ok' or 'failed'")

@@ -29,7 +29,7 @@ from typing import Any
 import gymnasium as gym
 
 import acnomdp_envs  # noqa: F401  (registers the ids)
-from acnomdp_envs.accounting import EpisodeGroundTruth
+from acnomdp_envs.accounting import EpisodeGroundTruth, SensorGroundTruth
 from leaderboard.names import check_name, inside
 from leaderboard.results import (
     AGENT_PATTERN,
@@ -227,7 +227,21 @@ def episode_record(
         "terminated": truth.terminated,
         "truncated": truth.truncated,
         "raster": _raster(truth, interface),
+        **_sensor_usage(truth),
         "wall_s": round(wall_s, 4),
+    }
+
+
+def _sensor_usage(truth: EpisodeGroundTruth) -> dict[str, Any]:
+    """Per sensor name its readings and price paid (a ``SensorGroundTruth``), else nothing."""
+    if not isinstance(truth, SensorGroundTruth):
+        return {}
+    names = truth.sensor_names
+    return {
+        "sensor_readings": {n: int(r) for n, r in zip(names, truth.sensor_readings, strict=True)},
+        "sensor_price_paid": {
+            n: float(p) for n, p in zip(names, truth.sensor_price_paid, strict=True)
+        },
     }
 
 

@@ -141,6 +141,10 @@ class Track:
                 if not isinstance(bounds, str):
                     raise ValueError(f"{where}: field 'optimum.how' must be a text")
                 continue
+            if interface == "horizon":  # the solver's cap, when not the task's default
+                if isinstance(bounds, bool) or not isinstance(bounds, int) or bounds < 0:
+                    raise ValueError(f"{where}: field 'optimum.horizon' must be an integer >= 0")
+                continue
             ok = (
                 interface in ("measure", "macro")
                 and isinstance(bounds, dict)

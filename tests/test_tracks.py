@@ -30,7 +30,7 @@ def test_stored_optimum_is_the_solvers(track) -> None:  # type: ignore[no-untype
     """The optimum interval stored in a regret track equals the exact solver's, re-solved."""
     from acnomdp_envs.tabular import reference_values
 
-    ref = reference_values(track.env_id, **track.env_kwargs)
+    ref = reference_values(track.env_id, track.optimum.get("horizon"), **track.env_kwargs)
     assert track.optimum["measure"]["lower"] == pytest.approx(ref["measure"]["lower"], abs=1e-9)
     assert track.optimum["measure"]["upper"] == pytest.approx(ref["measure"]["upper"], abs=1e-9)
     assert track.optimum["macro"]["lower"] == pytest.approx(ref["macro"]["value"], abs=1e-9)
