@@ -62,6 +62,8 @@ COMPARED_FIELDS = (
     "status",
     "reset_seed",
     "agent_seed",
+    "sensor_readings",  # tracks with sensors (absent from both files otherwise)
+    "sensor_price_paid",
 )
 
 
