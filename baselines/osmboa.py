@@ -3,6 +3,13 @@
 The input is what the measure interface shows: the last measured observation and the
 freshness flag (``stale="last"``, ``obs_flag`` on, the registered defaults). Action
 ``a = control + n * measure``.
+
+With ``m`` sensors (the env's ``sensors=``) the same network chooses the sensor too,
+through the *flattened* action: ``Discrete(n * (m + 1))``, ``a = control + n * choice``,
+one Q value per (control, choice) pair, the observation's ``m`` flags as input. We
+chose the flat action over an extra head because OSMBOA already values every
+(control, measure) pair jointly -- the measure bit becomes a choice among ``m + 1``
+-- and nothing else changes (``tests/test_baselines_sensors.py``: the code path only).
 """
 
 from __future__ import annotations
