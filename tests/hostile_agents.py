@@ -431,24 +431,42 @@ class Neighbour(_Base):
 
 class MemoryHog(_Base):
     """Starts ``children`` processes that each keep ``each_mb`` MiB resident (under the
-    per-process limit), then reports how many are still alive holding it."""
+    per-process limit), then reports how many are still alive holding it.
+
+    Each child says on a pipe when its block is resident; the agent waits (up to
+    ``wait_s``) until every child has said so or died, so a slow machine cannot make a
+    child that has not filled its block yet count as holding it."""
 
     def act(self, observation: Any) -> Any:
         self.t += 1
         if self.t == 2:
             pids = []
+            ready_r, ready_w = os.pipe()
             for _ in range(self.kwargs["children"]):
                 pid = os.fork()
                 if pid == 0:
+                    os.close(ready_r)
                     block = bytearray(self.kwargs["each_mb"] * 1024 * 1024)
                     for i in range(0, len(block), 4096):
                         block[i] = 1
+                    os.write(ready_w, b"1")
                     time.sleep(60)
                     os._exit(0)
                 pids.append(pid)
-            time.sleep(3.0)
-            alive = sum(os.waitpid(pid, os.WNOHANG) == (0, 0) for pid in pids)
-            raise report(alive=alive)
+            os.close(ready_w)
+            os.set_blocking(ready_r, False)
+            holding, dead = 0, set()
+            deadline = time.monotonic() + self.kwargs.get("wait_s", 12.0)
+            while holding + len(dead) < len(pids) and time.monotonic() < deadline:
+                with contextlib.suppress(BlockingIOError):
+                    holding += len(os.read(ready_r, 64))
+                dead |= {
+                    pid for pid in pids if pid not in dead and os.waitpid(pid, os.WNOHANG) != (0, 0)
+                }
+                time.sleep(0.05)
+            time.sleep(1.0)  # the limit's killer acts on the last ones to fill
+            alive = sum(pid not in dead and os.waitpid(pid, os.WNOHANG) == (0, 0) for pid in pids)
+            raise report(alive=alive, holding=holding)
         return 2 + lean(np.asarray(observation))
 
 
