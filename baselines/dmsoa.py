@@ -13,6 +13,14 @@ of the two losses; the targets are the same. ``R`` and
 bootstraps with ``gamma**k`` (``discount_mode="per_decision"`` reproduces the paper's
 code: plain sum, ``gamma`` per decision). The flat macro action is
 ``a = control + n * (k - 1)``.
+
+With ``m`` sensors (the macro env's ``sensors=``; ``sensors=m`` here) the sensor that
+reads the k-th state is chosen with the control: ``Q_c`` values the ``n * m`` pairs
+(control, sensor) and ``Q_m`` the repeat given the pair, so ``k`` can depend on how
+good the closing reading will be. The flat action is the env's
+``control + n * (k - 1) + n * K * (sensor - 1)``; ``m = 1`` is the action above.
+An extra third head would make the sensor's value independent of the control; the
+pair keeps DMSOA's two heads and its targets unchanged.
 """
 
 from __future__ import annotations
@@ -31,7 +39,8 @@ class DMSOA(DQNAgent):
     """Dynamic multi-step observationless agent (double DQN, two heads).
 
     Args:
-        max_repeat: ``K``; the flat action space is ``Discrete(n * K)``.
+        max_repeat: ``K``; the flat action space is ``Discrete(n * K * sensors)``.
+        sensors: ``m``, the number of the env's sensors (1 without ``sensors=``).
         **kwargs: As :class:`~baselines.dqn.DQNAgent`.
 
     Example:
@@ -48,19 +57,33 @@ class DMSOA(DQNAgent):
 
     interface = "macro"
 
-    def __init__(self, *args: Any, max_repeat: int = 3, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, max_repeat: int = 3, sensors: int = 1, **kwargs: Any) -> None:
+        if isinstance(sensors, bool) or not isinstance(sensors, int) or sensors < 1:
+            raise ValueError(
+                f"sensors must be the number of the env's sensors (>= 1); got {sensors!r}"
+            )
         self.max_repeat = int(max_repeat)
+        self.sensors = sensors
         super().__init__(*args, **kwargs)
 
     def _meta(self) -> dict[str, Any]:
-        return {**super()._meta(), "max_repeat": self.max_repeat}
+        meta = {**super()._meta(), "max_repeat": self.max_repeat}
+        if self.sensors > 1:
+            meta["sensors"] = self.sensors
+        return meta
 
     def _build(self) -> None:
         super()._build()
         n_flat = int(self.action_space.n)  # type: ignore[attr-defined]
-        if n_flat % self.max_repeat:
-            raise ValueError(f"Discrete({n_flat}) is not n * max_repeat={self.max_repeat}")
+        if n_flat % (self.max_repeat * self.sensors):
+            raise ValueError(
+                f"Discrete({n_flat}) is not n * max_repeat * sensors "
+                f"(max_repeat={self.max_repeat}, sensors={self.sensors})"
+            )
+        #: ``Q_c``'s choices: the (control, sensor) pairs, ``n * m``.
         self.n_controls = n_flat // self.max_repeat
+        #: The env's controls ``n``.
+        self.n_base = self.n_controls // self.sensors
         cfg, shape = self.cfg, self.pipeline.shape
         if cfg.shared_torso:
             self.values = {
@@ -105,7 +128,23 @@ class DMSOA(DQNAgent):
     def greedy(self, x: np.ndarray) -> int:
         """``a_c = argmax Q_c(x)``, ``k = argmax Q_m(x, a_c)`` as a flat action."""
         control, k_index = self._choose(x, None)
-        return control + self.n_controls * k_index
+        return self.flat(control, k_index)
+
+    def flat(self, choice: int, k_index: int) -> int:
+        """The env's flat action of ``Q_c``'s choice (control, sensor) and ``k - 1``.
+
+        Example:
+            >>> import gymnasium as gym
+            >>> import acnomdp_envs
+            >>> from acnomdp_envs.rules.sensors import Sensor
+            >>> two = [Sensor("a", 0.5), Sensor("b", 0.1, features=[0])]
+            >>> env = gym.make("ACNOMDP-CartPole-v0", interface="macro", sensors=two)
+            >>> agent = DMSOA(env.observation_space, env.action_space, sensors=2, seed=0)
+            >>> agent.n_controls, agent.n_base, agent.flat(3, 2)  # control 1, sensor 2, k 3
+            (4, 2, 11)
+        """
+        control, sensor_index = choice % self.n_base, choice // self.n_base
+        return control + self.n_base * k_index + self.n_base * self.max_repeat * sensor_index
 
     def explore(self, x: np.ndarray, epsilon: float) -> tuple[int, np.ndarray]:
         """Control and ``k`` each random with probability ``epsilon``, else greedy."""
@@ -116,7 +155,7 @@ class DMSOA(DQNAgent):
             control, k_index = self._choose(x, control)
         if random_k:
             k_index = int(rng.integers(self.max_repeat))
-        return control + self.n_controls * k_index, np.array([control, k_index], np.int64)
+        return self.flat(control, k_index), np.array([control, k_index], np.int64)
 
     def transition(self, reward: float, info: dict[str, Any]) -> tuple[float, float]:
         """Semi-MDP ``(sum_i gamma**i r_i, gamma**k)`` or the paper's ``(sum r_i, gamma)``."""

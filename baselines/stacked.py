@@ -415,6 +415,7 @@ class StackedDMSOA(_Stacked, DMSOA):
             config=_check_members(members),
             flag_column=first.flag_column,
             max_repeat=first.max_repeat,
+            sensors=first.sensors,
         )
 
     def greedy_values(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -112,7 +112,10 @@ def make_agent(
     """The learner for ``run`` on ``env``'s spaces (``cls``: a subclass of the run's agent)."""
     kwargs: dict[str, Any] = {"config": dqn, "device": run.device, "seed": run.seed}
     if run.agent == "dmsoa":
-        kwargs["max_repeat"] = int(env.get_wrapper_attr("config").max_repeat)
+        config = env.get_wrapper_attr("config")
+        kwargs["max_repeat"] = int(config.max_repeat)
+        if config.sensors is not None:
+            kwargs["sensors"] = len(config.sensors)
     else:
         kwargs["flag_column"] = bool(env.get_wrapper_attr("config").obs_flag)
     return (cls or AGENTS[run.agent])(env.observation_space, env.action_space, **kwargs)
