@@ -269,13 +269,16 @@ def summarise(result: ResultFile, track: Track, reps: int = 20_000) -> EntrySumm
     )
 
 
-def load_track_results(track: Track, results_dir: Path) -> tuple[list[EntrySummary], list[str]]:
+def load_track_results(
+    track: Track, results_dir: Path, reps: int = 20_000
+) -> tuple[list[EntrySummary], list[str]]:
     """Every valid entry of ``track``: complete ones ranked by costed-return IQM, then the
-    incomplete ones (not ranked); plus the rejected files with their reasons."""
+    incomplete ones (not ranked); plus the rejected files with their reasons (``reps``:
+    the bootstrap resamples of each entry's intervals)."""
     summaries, rejected = [], []
     for path in sorted((Path(results_dir) / track.name).glob("*.jsonl")):
         try:
-            summaries.append(summarise(read_results(path, track), track))
+            summaries.append(summarise(read_results(path, track), track, reps=reps))
         except (ResultFileError, OSError) as e:
             rejected.append(str(e))
     summaries.sort(
@@ -388,6 +391,61 @@ def references_text(track: Track, escape: Callable[[Any], str] = _md_long) -> st
     )
 
 
+#: The track's anchors, in the order the board lists them: (references key, what it is).
+ANCHORS = (
+    ("lower", "0: lower reference"),
+    ("always", "always-measure, best controller"),
+    ("upper", "1: upper reference"),
+)
+
+ANCHORS_CAPTION = (
+    "Anchors (the track's stored references; always-measure with the best controller "
+    "is the best trained control measuring every env step, what the task pays an agent "
+    "that never chooses when to measure):"
+)
+
+
+def anchor_rows(track: Track) -> tuple[list[str], list[list[str]]]:
+    """The track's anchors as plain-text cells, ``(header, rows)``: costed return with
+    its 95% interval, normalized score, and how it was measured; no rows without
+    references.
+
+    Example:
+        >>> from leaderboard.tracks import load_track
+        >>> header, rows = anchor_rows(load_track("cartpole-paper"))
+        >>> [row[0] for row in rows][::2], rows[-1][2]
+        (['0: lower reference', '1: upper reference'], '1.00')
+    """
+    header = ["anchor", "costed return [95% CI]", "normalized", "how"]
+    rows = []
+    for key, name in ANCHORS:
+        ref = track.references.get(key)
+        if not isinstance(ref, dict):
+            continue
+        low, high = ref["ci"]
+        normalized = track.normalize(float(ref["score"]))
+        rows.append(
+            [
+                name,
+                f"{ref['score']} [{low}, {high}]",
+                f"{normalized:.2f}" if normalized is not None else "n/a",
+                str(ref["how"]),
+            ]
+        )
+    return header, rows
+
+
+def anchors_table(track: Track) -> list[str]:
+    """The Markdown lines of the anchors table (none without references)."""
+    header, rows = anchor_rows(track)
+    if not rows:
+        return []
+    lines = [ANCHORS_CAPTION, "", "| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+    # The how text comes from the track file: made inert like any other text.
+    lines += ["| " + " | ".join([*row[:3], md(row[3], 400)]) + " |" for row in rows]
+    return lines
+
+
 METHODS_CAPTION = (
     "Methods (IQM and mean over runs x episodes; 95% stratified-bootstrap intervals "
     "resample runs within each episode):"
@@ -455,7 +513,10 @@ def markdown_table(track: Track, summaries: list[EntrySummary]) -> str:
     if not ranked:
         lines.append("No complete entries on this track yet.")
     else:
-        lines += [references_text(track), "", season_text(summaries), ""]
+        lines += [references_text(track), ""]
+        anchors = anchors_table(track)
+        lines += [*anchors, ""] if anchors else []
+        lines += [season_text(summaries), ""]
         lines += [*methods_table(track, summaries), ""]
         lines += [
             "Runs (one row per result file):",
@@ -624,6 +685,22 @@ def _html_methods(track: Track, summaries: list[EntrySummary], methods: list[Met
     return "".join(out)
 
 
+def _html_anchors(track: Track) -> str:
+    """The anchors table as HTML ("" without references)."""
+    esc = html.escape
+    header, rows = anchor_rows(track)
+    if not rows:
+        return ""
+    out = [f'<p>{esc(ANCHORS_CAPTION)}</p><div class="wide">']
+    out.append(f'<table class="anchors" id="anchors-{esc(track.name)}"><thead><tr>')
+    out += [f"<th>{esc(h)}</th>" for h in header]
+    out.append("</tr></thead><tbody>")
+    for row in rows:
+        out.append("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>")
+    out.append("</tbody></table></div>")
+    return "".join(out)
+
+
 def _raster_key(summary: EntrySummary) -> str:
     """The colour key of a raster."""
     if summary.interface == "measure":
@@ -679,6 +756,7 @@ def _html_track(
         body.append("<p><em>No complete entries on this track yet.</em></p>")
     else:
         body.append(f"<p>{references_text(track, lambda v: esc(str(v)))}</p>")
+        body.append(_html_anchors(track))
         body.append(f"<p>{esc(season_text(summaries))}</p>")
         body.append(f'<p>{esc(METHODS_CAPTION)}</p><div class="wide">')
         body.append(_html_methods(track, summaries, methods) + "</div>")

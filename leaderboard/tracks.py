@@ -157,9 +157,13 @@ class Track:
     def _check_references(self, where: str) -> None:
         if not self.references:
             return
-        if set(self.references) != {"lower", "upper"}:
-            raise ValueError(f"{where}: field 'references' needs exactly 'lower' and 'upper'")
-        for name in ("lower", "upper"):
+        names = set(self.references)
+        if not {"lower", "upper"} <= names <= {"lower", "upper", "always"}:
+            raise ValueError(
+                f"{where}: field 'references' needs 'lower' and 'upper' and may have "
+                f"'always'; got {sorted(names)}"
+            )
+        for name in sorted(names):
             ref = self.references[name]
             ok = (
                 isinstance(ref, dict)
@@ -191,6 +195,21 @@ class Track:
         if not isinstance(bounds, dict):
             return None
         return float(bounds["lower"]) - value, float(bounds["upper"]) - value
+
+    @property
+    def always(self) -> dict[str, Any] | None:
+        """The third anchor, ``references.always`` (``None`` when the track stores none):
+        always-measure with the best controller, the best trained control measuring
+        every env step, i.e. what the task pays an agent that never chooses when to
+        measure. Its normalized score shows how much measuring less can gain.
+
+        Example:
+            >>> track = load_track("cartpole-sticky")
+            >>> 0 < track.normalize(track.always["score"]) < 1
+            True
+        """
+        always = self.references.get("always")
+        return always if isinstance(always, dict) else None
 
     def normalize(self, value: float) -> float | None:
         """``value`` on the track's normalized scale (0 = lower, 1 = upper reference), or

@@ -51,3 +51,31 @@ def test_one_run_gets_the_same_p_better_as_its_method(name: str) -> None:
     assert "always-measure\\), in the Methods and the Runs tables alike" in text
     assert html.escape(BOARD_NOTES) in page
     assert "normalized regret divides it by the optimum minus the" in page
+
+
+def test_both_outputs_show_the_three_anchors_with_their_normalized_scores() -> None:
+    """A track that stores lower, always and upper references lists them, in that order,
+    with their normalized scores (0, the always anchor's, 1) in the Markdown and the page;
+    a track without references shows no anchors table."""
+    track = load_track("cartpole-sticky")
+    always = track.always
+    assert always is not None
+    summaries, rejected = load_track_results(track, PUBLISHED_RESULTS_DIR, reps=200)
+    loaded = [(track, [s for s in summaries if s.entry == "never-measure"], rejected)]
+    lines = markdown(loaded).splitlines()
+    rows = [line for line in lines if line.startswith(("| 0: lower", "| always-measure", "| 1: "))]
+    assert [row.split(" | ")[0] for row in rows] == [
+        "| 0: lower reference",
+        "| always-measure, best controller",
+        "| 1: upper reference",
+    ]
+    normalized = [float(row.split(" | ")[2]) for row in rows]
+    assert normalized[0] == 0.0 and normalized[2] == 1.0
+    assert normalized[1] == pytest.approx(track.normalize(always["score"]), abs=0.005)
+    page = html_page(loaded)
+    assert f'id="anchors-{track.name}"' in page
+    assert f"<td>{always['score']} [{always['ci'][0]}, {always['ci'][1]}]</td>" in page
+    bare = load_track("acrobot-paper")  # no references
+    summaries, rejected = load_track_results(bare, PUBLISHED_RESULTS_DIR, reps=200)
+    text = markdown([(bare, summaries[:1], rejected)])
+    assert "always-measure, best controller" not in text and "Anchors" not in text

@@ -56,3 +56,45 @@ def test_references_are_ordered_and_published_lower_references_match(track) -> N
         episodes = read_results(path, track).episodes
         means.append(sum(r["costed_return"] for r in episodes) / len(episodes))
     assert track.references["lower"]["score"] == pytest.approx(max(means), abs=0.005)
+
+
+def test_references_may_hold_the_always_anchor_and_nothing_else() -> None:
+    """``references`` takes lower, upper and optionally always, each with a score, an
+    interval and how it was measured; anything else is refused by name."""
+    from dataclasses import replace
+
+    track = load_track("cartpole-sticky")
+    refs = dict(track.references)
+    with pytest.raises(ValueError, match="may have 'always'"):
+        replace(track, references={**refs, "middle": refs["lower"]})
+    with pytest.raises(ValueError, match=r"references\.always"):
+        replace(track, references={**refs, "always": {"score": 1.0}})
+    assert (
+        replace(track, references={"lower": refs["lower"], "upper": refs["upper"]}).always is None
+    )
+
+
+@pytest.fixture(scope="module")
+def published_methods() -> dict[str, list]:  # type: ignore[type-arg]
+    """Every track's methods on the published results (the tables' resample count)."""
+    from leaderboard.report import load_track_results, method_summaries
+    from leaderboard.results import PUBLISHED_RESULTS_DIR
+
+    out = {}
+    for track in TRACKS:
+        summaries, rejected = load_track_results(track, PUBLISHED_RESULTS_DIR, reps=2_000)
+        assert not rejected, rejected
+        out[track.name] = method_summaries(track, summaries, reps=2_000)
+    return out
+
+
+def test_tracks_page_holds_the_table_the_data_gives(published_methods) -> None:  # type: ignore[no-untyped-def]
+    """docs/TRACKS.md's table of anchors, best entries and headroom is the generated one."""
+    from leaderboard.overview import render, track_row
+    from tests.utils import load_script
+
+    table = load_script("tracks_table")
+    page = table.PAGE.read_text()
+    rows = [track_row(t, published_methods[t.name]) for t in TRACKS]
+    assert table.with_table(page, render(rows)) == page, "run scripts/tracks_table.py"
+    assert all(row in page for row in rows)
