@@ -67,8 +67,10 @@ from leaderboard.tracks import Track, is_success, load_track  # noqa: E402
 
 SEED0 = 21_000
 CHUNK = 50
-#: The fewest episodes a measured anchor is stored from (``--write``).
-MIN_EPISODES = {"lower": 1000}
+#: The fewest episodes of a no-training agent the lower reference is taken from
+#: (``--write``; ``--min-lower-episodes`` lowers it where games are slow, and the
+#: anchor's ``how`` states the count).
+MIN_LOWER_EPISODES = 1000
 
 #: Uppers that are exact, not measured: they bound every policy and are kept.
 EXACT_UPPER = ("ceiling", "exact optimum")
@@ -240,16 +242,21 @@ def _anchor(row: dict[str, Any], values: str, how: str) -> dict[str, Any]:
     }
 
 
-def anchors(track: Track, results: dict[tuple[str, str], dict[str, Any]]) -> dict[str, Any]:
-    """The track's ``references`` (lower, upper, always) from the measured rows."""
+def anchors(
+    track: Track,
+    results: dict[tuple[str, str], dict[str, Any]],
+    min_lower: int = MIN_LOWER_EPISODES,
+) -> dict[str, Any]:
+    """The track's ``references`` (lower, upper, always) from the measured rows; the
+    lower one from the no-training agents with at least ``min_lower`` episodes."""
     mine = {a: r for (t, a), r in results.items() if t == track.name}
     stale = sorted(a for a, r in mine.items() if r["track_sha256"] != track.sha256)
     if stale:
         raise ValueError(f"{track.name}: rows of {stale} were played on another track version")
     lows = [r for a, r in mine.items() if a in probe_tracks.REFERENCE_AGENTS]
-    lows = [r for r in lows if r["episodes"] >= MIN_EPISODES["lower"]]
+    lows = [r for r in lows if r["episodes"] >= min_lower]
     if not lows:
-        raise ValueError(f"{track.name}: no no-training agent has {MIN_EPISODES['lower']} episodes")
+        raise ValueError(f"{track.name}: no no-training agent has {min_lower} episodes")
     best_low = max(lows, key=lambda r: float(np.mean(r["costed"])))
     names = ", ".join(sorted(r["agent"] for r in lows))
     out = {
@@ -320,6 +327,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "track_anchors")
     parser.add_argument("--write", action="store_true", help="store the anchors in the track")
+    parser.add_argument(
+        "--min-lower-episodes",
+        type=int,
+        default=MIN_LOWER_EPISODES,
+        help="the fewest episodes of a no-training agent the lower reference is taken from",
+    )
     args = parser.parse_args(argv)
     try:
         track = load_track(args.track)
@@ -330,6 +343,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(e))
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1; got {args.episodes}")
+    if args.min_lower_episodes < 1:
+        parser.error(f"--min-lower-episodes must be >= 1; got {args.min_lower_episodes}")
     path = args.out / "results.jsonl"
     run(track, agents, args.episodes, path)
     results = load(path)
@@ -343,7 +358,7 @@ def main(argv: list[str] | None = None) -> int:
             )
     if args.write:
         try:
-            refs = anchors(track, results)
+            refs = anchors(track, results, args.min_lower_episodes)
         except ValueError as e:
             parser.error(f"--write: {e}")
         print(f"wrote {json.dumps(refs)} to {write(track, refs)}")

@@ -103,6 +103,8 @@ def test_anchors_take_the_best_of_enough_episodes_and_keep_exact_uppers(anchors:
     few = {k: r for k, r in rows.items() if k[1] == "always"}
     with pytest.raises(ValueError, match="1000 episodes"):
         anchors.anchors(paper, few)
+    lower = anchors.anchors(paper, few, min_lower=998)["lower"]  # --min-lower-episodes
+    assert lower["score"] == 60.0 and "998 episodes" in lower["how"]
 
 
 def test_tabular_always_anchor_is_the_solvers_always_measure_optimum(anchors: Any) -> None:
