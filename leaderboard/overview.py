@@ -26,7 +26,8 @@ NOTES = (
     "Costed returns; normalized = (score - lower) / (upper - lower). The best entry is "
     "the method with the highest normalized costed mean over its runs x episodes "
     "(official results only; the tabular solver's oracles left out), with a 95% "
-    "stratified-bootstrap interval (2,000 resamples; the board's use 20,000); "
+    "stratified-bootstrap interval over runs (2,000 resamples; the board's use "
+    "20,000; none for a single run); "
     "headroom = 1 - its normalized mean. A track "
     "without references has no normalized score (n/a): its best entry's costed mean is "
     "given instead."
@@ -39,11 +40,21 @@ def best_method(methods: list[MethodSummary]) -> MethodSummary | None:
     return max(shown, key=lambda m: m.stats["mean"].estimate, default=None)
 
 
+def number(value: float) -> str:
+    """A score as the table writes it: 2 decimals, 4 significant digits below 1.
+
+    Example:
+        >>> number(-220.5655), number(0.3196), number(0.013)
+        ('-220.57', '0.3196', '0.013')
+    """
+    return f"{value:.2f}" if abs(value) >= 1 else f"{value:.4g}"
+
+
 def _score(track: Track, key: str, normalized: bool = False) -> str:
     ref = track.references.get(key)
     if not isinstance(ref, dict):
         return "n/a"
-    text = f"{ref['score']}"
+    text = number(float(ref["score"]))
     value = track.normalize(float(ref["score"]))
     return text + (f" ({value:.2f})" if normalized and value is not None else "")
 
@@ -60,8 +71,11 @@ def track_row(track: Track, methods: list[MethodSummary]) -> str:
         )
     else:
         n = best.normalized
-        runs = f"{len(best.runs)} run{'s' if len(best.runs) > 1 else ''}"
-        entry = f"{best.method} ({runs}): {n.estimate:.2f} [{n.low:.2f}, {n.high:.2f}]"
+        if len(best.runs) == 1:  # no interval over runs from a single run (as on the board)
+            entry = f"{best.method} (1 run): {n.estimate:.2f}"
+        else:
+            interval = f"[{n.low:.2f}, {n.high:.2f}]"
+            entry = f"{best.method} ({len(best.runs)} runs): {n.estimate:.2f} {interval}"
         headroom = f"{1 - n.estimate:.2f}"
     return (
         f"| `{track.name}` | {_score(track, 'lower')} | {_score(track, 'always', True)} | "

@@ -242,31 +242,41 @@ def _anchor(row: dict[str, Any], values: str, how: str) -> dict[str, Any]:
     }
 
 
-def anchors(
-    track: Track,
-    results: dict[tuple[str, str], dict[str, Any]],
-    min_lower: int = MIN_LOWER_EPISODES,
-) -> dict[str, Any]:
-    """The track's ``references`` (lower, upper, always) from the measured rows; the
-    lower one from the no-training agents with at least ``min_lower`` episodes."""
-    mine = {a: r for (t, a), r in results.items() if t == track.name}
-    stale = sorted(a for a, r in mine.items() if r["track_sha256"] != track.sha256)
-    if stale:
-        raise ValueError(f"{track.name}: rows of {stale} were played on another track version")
+def _lower(track: Track, mine: dict[str, dict[str, Any]], min_lower: int) -> dict[str, Any]:
+    """The best no-training agent with at least ``min_lower`` episodes, as an anchor."""
     lows = [r for a, r in mine.items() if a in probe_tracks.REFERENCE_AGENTS]
     lows = [r for r in lows if r["episodes"] >= min_lower]
     if not lows:
         raise ValueError(f"{track.name}: no no-training agent has {min_lower} episodes")
     best_low = max(lows, key=lambda r: float(np.mean(r["costed"])))
     names = ", ".join(sorted(r["agent"] for r in lows))
-    out = {
-        "lower": _anchor(
-            best_low,
-            "costed",
-            f"{best_low['agent']}: the best mean costed return of the no-training agents "
-            f"of baselines.reference_agents (random control; {names}), measure interface",
-        )
-    }
+    return _anchor(
+        best_low,
+        "costed",
+        f"{best_low['agent']}: the best mean costed return of the no-training agents "
+        f"of baselines.reference_agents (random control; {names}), measure interface",
+    )
+
+
+def anchors(
+    track: Track,
+    results: dict[tuple[str, str], dict[str, Any]],
+    min_lower: int = MIN_LOWER_EPISODES,
+    keep_lower: bool = False,
+) -> dict[str, Any]:
+    """The track's ``references`` (lower, upper, always) from the measured rows; the
+    lower one from the no-training agents with at least ``min_lower`` episodes, or the
+    stored one with ``keep_lower`` (``--keep-lower``: where none was measured)."""
+    mine = {a: r for (t, a), r in results.items() if t == track.name}
+    stale = sorted(a for a, r in mine.items() if r["track_sha256"] != track.sha256)
+    if stale:
+        raise ValueError(f"{track.name}: rows of {stale} were played on another track version")
+    if keep_lower:
+        if "lower" not in track.references:
+            raise ValueError(f"{track.name}: --keep-lower, but the track stores no lower reference")
+        out = {"lower": track.references["lower"]}
+    else:
+        out = {"lower": _lower(track, mine, min_lower)}
     current = track.references.get("upper", {})
     clairs = [r for a, r in mine.items() if a.startswith("clairvoyant")]
     if any(word in current.get("how", "") for word in EXACT_UPPER):
@@ -277,9 +287,9 @@ def anchors(
         out["upper"] = _anchor(
             best,
             "costed",
-            f"{best['agent']}: the best of {len(clairs)} clairvoyants ({played}) on the "
-            "true state every env step, never measuring, so paid as an agent that never "
-            "measures",
+            f"{best['agent']}: the best of the clairvoyants played ({played}), each "
+            "deciding on the true state (every env step; clairvoyant-macro-*: at the run's "
+            "own repeat counts), never measuring, so paid as an agent that never measures",
         )
     else:
         raise ValueError(f"{track.name}: no clairvoyant measured and no exact upper reference")
@@ -333,6 +343,11 @@ def main(argv: list[str] | None = None) -> int:
         default=MIN_LOWER_EPISODES,
         help="the fewest episodes of a no-training agent the lower reference is taken from",
     )
+    parser.add_argument(
+        "--keep-lower",
+        action="store_true",
+        help="keep the stored lower reference (none measured here)",
+    )
     args = parser.parse_args(argv)
     try:
         track = load_track(args.track)
@@ -358,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
             )
     if args.write:
         try:
-            refs = anchors(track, results, args.min_lower_episodes)
+            refs = anchors(track, results, args.min_lower_episodes, args.keep_lower)
         except ValueError as e:
             parser.error(f"--write: {e}")
         print(f"wrote {json.dumps(refs)} to {write(track, refs)}")

@@ -87,7 +87,10 @@ def test_anchors_take_the_best_of_enough_episodes_and_keep_exact_uppers(anchors:
     }
     refs = anchors.anchors(sticky, rows)
     assert refs["lower"]["score"] == 45.0 and refs["lower"]["how"].startswith("random:")
-    assert refs["upper"]["score"] == 401.0 and "best of 3 clairvoyants" in refs["upper"]["how"]
+    assert (
+        refs["upper"]["score"] == 401.0
+        and "clairvoyants played (clairvoyant, " in refs["upper"]["how"]
+    )
     assert refs["always"]["score"] == 200.0
     assert refs["always"]["how"].startswith("always-macro-dmsoa-seed1:")
     assert all(refs[k]["ci"][0] <= refs[k]["score"] <= refs[k]["ci"][1] for k in refs)
@@ -105,6 +108,7 @@ def test_anchors_take_the_best_of_enough_episodes_and_keep_exact_uppers(anchors:
         anchors.anchors(paper, few)
     lower = anchors.anchors(paper, few, min_lower=998)["lower"]  # --min-lower-episodes
     assert lower["score"] == 60.0 and "998 episodes" in lower["how"]
+    assert anchors.anchors(paper, few, keep_lower=True)["lower"] == paper.references["lower"]
 
 
 def test_tabular_always_anchor_is_the_solvers_always_measure_optimum(anchors: Any) -> None:

@@ -88,6 +88,16 @@ def published_methods() -> dict[str, list]:  # type: ignore[type-arg]
     return out
 
 
+@pytest.mark.parametrize("track", [t for t in TRACKS if t.references], ids=lambda t: t.name)
+def test_upper_reference_bounds_every_published_method(track, published_methods) -> None:  # type: ignore[no-untyped-def]
+    """No published method is above 1 beyond noise: its normalized mean's 95% interval
+    reaches below the normalized top of the upper reference's 95% interval."""
+    top = track.normalize(float(track.references["upper"]["ci"][1]))
+    for method in published_methods[track.name]:
+        assert method.normalized is not None
+        assert method.normalized.low <= top, (method.method, str(method.normalized), top)
+
+
 def test_tracks_page_holds_the_table_the_data_gives(published_methods) -> None:  # type: ignore[no-untyped-def]
     """docs/TRACKS.md's table of anchors, best entries and headroom is the generated one."""
     from leaderboard.overview import render, track_row
