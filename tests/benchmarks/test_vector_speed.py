@@ -92,6 +92,33 @@ def test_cartpole_vector_vs_raw_cartpole_vector_env(benchmark: Any) -> None:
     assert result["ratio"] >= 0.95
 
 
+def test_cartpole_vector_with_sensors_vs_raw(benchmark: Any) -> None:
+    """make_vec ACNOMDP-CartPole-v0 with two sensors (cartpole-sensors': exact, and a cheap
+    Gaussian one of the velocities), 64 envs, measure, over raw CartPoleVectorEnv (64).
+
+    No target: the batched sensor layer draws every read row's noise from its own stream
+    and builds the observation per sensor (0.25 of raw measured when it was written,
+    against 0.99 for the layer without sensors). The floor catches a regression of more
+    than 2.5x from that.
+    """
+    from acnomdp_envs.rules.sensors import Gaussian, Sensor
+
+    sensors = [
+        Sensor("exact", 2.0),
+        Sensor("noisy", 1.1, Gaussian([0.0, 0.1, 0.0, 0.1]), features=(1, 3)),
+    ]
+    raw_env = gym.make_vec(
+        "CartPole-v1", num_envs=CARTPOLE_ENVS, vectorization_mode="vector_entry_point"
+    )
+    envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=CARTPOLE_ENVS, sensors=sensors)
+    raw = _vector_loop(raw_env, _cartpole_actions(2, 0), lambda info: CARTPOLE_ENVS)
+    wrapped = _vector_loop(envs, _cartpole_actions(6, 1), lambda info: CARTPOLE_ENVS)
+    result = median_ratio(raw, wrapped, rounds=5)
+    report(benchmark, "CartPole vector 64 envs (measure, two sensors)", result, 0.0)
+    benchmark.pedantic(wrapped, rounds=1, iterations=1)
+    assert result["ratio"] >= 0.1
+
+
 def test_cartpole_vector_macro_env_steps(benchmark: Any) -> None:
     """Macro interface, random k in 1..3 per sub-env: env steps/s over the raw env (no target)."""
     raw_env = gym.make_vec(
