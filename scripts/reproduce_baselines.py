@@ -98,6 +98,21 @@ PROFILES: dict[str, dict[str, Any]] = {
         "total_env_steps": 750_000,
         "dqn": {},
     },
+    # The sensor tracks (docs/sensors.md): the agents choose the sensor too (OSMBOA
+    # through its flattened action, DMSOA's Q_c over (control, sensor) pairs); the
+    # budgets and schedules of the task each track is built on.
+    "CartPoleSensors": {
+        "env_id": "ACNOMDP-CartPole-v0",
+        "track": "cartpole-sensors",
+        "total_env_steps": 200_000,
+        "dqn": {"eps_decay_steps": 60_000},
+    },
+    "LunarLanderSensors": {
+        "env_id": "ACNOMDP-LunarLander-v0",
+        "track": "lunarlander-sensors",
+        "total_env_steps": 750_000,
+        "dqn": {},
+    },
 }
 
 #: Greedy validation (seeds disjoint from training and evaluation) every ``interval``
