@@ -146,9 +146,15 @@ def run_dir(task: str, agent: str, seed: int, results: Path = RESULTS) -> Path:
 
 
 def _configs(
-    task: str, agent: str, seed: int, out: Path, total_env_steps: int | None
+    task: str,
+    agent: str,
+    seed: int,
+    out: Path,
+    total_env_steps: int | None,
+    env_overrides: dict[str, Any] | None = None,
 ) -> tuple[Any, Any]:
-    """The ``RunConfig`` and ``DQNConfig`` of one run of ``task`` (see ``PROFILES``)."""
+    """The ``RunConfig`` and ``DQNConfig`` of one run of ``task`` (see ``PROFILES``);
+    ``env_overrides`` replace env settings of the profile (e.g. ``{"cost": 3.0}``)."""
     from baselines.config import apply_overrides
     from baselines.configs import get_config
 
@@ -159,7 +165,7 @@ def _configs(
         seed=seed,
         total_env_steps=total_env_steps or profile["total_env_steps"],
         out_dir=str(out),
-        env_kwargs={**run.env_kwargs, **profile_env_kwargs(profile)},
+        env_kwargs={**run.env_kwargs, **profile_env_kwargs(profile), **(env_overrides or {})},
         progress=False,
         checkpoint_interval=20_000,
         validation_interval=VALIDATION["interval"],
@@ -211,12 +217,14 @@ def run_group(
     seeds: tuple[int, ...],
     results: Path = RESULTS,
     total_env_steps: int | None = None,
+    env_overrides: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Train (or resume) the runs ``seeds`` of one task and agent in one batched group
     (``baselines/batched.py``: their networks updated together); their summaries.
 
     The folders are those :func:`run_one` writes. Finished seeds are skipped. A seed's
     run is statistically, not bitwise, the run :func:`run_one` trains (docs/BATCHED.md).
+    ``env_overrides`` replace env settings of the task's profile (the cost sweep's ``c``).
     """
     import torch
 
@@ -226,7 +234,7 @@ def run_group(
     todo = [s for s in seeds if not (run_dir(task, agent, s, results) / "summary.json").exists()]
     if todo:
         root = run_dir(task, agent, 0, results).parent
-        run, dqn = _configs(task, agent, 0, root, total_env_steps)
+        run, dqn = _configs(task, agent, 0, root, total_env_steps, env_overrides)
         BatchedTrainer(run, dqn, todo).train(resume=True)
         for s in todo:
             _pack(run_dir(task, agent, s, results))
