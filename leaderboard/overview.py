@@ -51,6 +51,8 @@ def number(value: float) -> str:
 
 
 def _score(track: Track, key: str, normalized: bool = False) -> str:
+    if key == "always" and track.no_always_reason is not None:
+        return f"n/a: {track.no_always_reason}"
     ref = track.references.get(key)
     if not isinstance(ref, dict):
         return "n/a"

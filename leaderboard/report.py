@@ -428,6 +428,9 @@ def anchor_rows(track: Track) -> tuple[list[str], list[list[str]]]:
     header = ["anchor", "costed return [95% CI]", "normalized", "how"]
     rows = []
     for key, name in ANCHORS:
+        if key == "always" and track.no_always_reason is not None:
+            rows.append([name, "n/a", "n/a", track.no_always_reason])
+            continue
         ref = track.references.get(key)
         if not isinstance(ref, dict):
             continue

@@ -169,6 +169,13 @@ class Track:
             )
         for name in sorted(names):
             ref = self.references[name]
+            if name == "always" and isinstance(ref, dict) and set(ref) == {"none"}:
+                if not isinstance(ref["none"], str) or not ref["none"].strip():
+                    raise ValueError(
+                        f"{where}: field 'references.always.none' must be the reason the "
+                        "track has no always anchor (a non-empty text)"
+                    )
+                continue
             ok = (
                 isinstance(ref, dict)
                 and _is_number(ref.get("score"))
@@ -202,7 +209,8 @@ class Track:
 
     @property
     def always(self) -> dict[str, Any] | None:
-        """The third anchor, ``references.always`` (``None`` when the track stores none):
+        """The third anchor, ``references.always`` (``None`` when the track stores none,
+        or stores why it has none: :attr:`no_always_reason`):
         always-measure with the best controller, the best trained control measuring
         every env step, i.e. what the task pays an agent that never chooses when to
         measure. Its normalized score shows how much measuring less can gain.
@@ -213,7 +221,20 @@ class Track:
             True
         """
         always = self.references.get("always")
-        return always if isinstance(always, dict) else None
+        return always if isinstance(always, dict) and "none" not in always else None
+
+    @property
+    def no_always_reason(self) -> str | None:
+        """Why the track has no always anchor, where it says so (``references.always``
+        is ``{"none": "<reason>"}``: e.g. no single reading shows the whole state), else
+        ``None``.
+
+        Example:
+            >>> load_track("cartpole-sticky").no_always_reason is None
+            True
+        """
+        always = self.references.get("always")
+        return str(always["none"]) if isinstance(always, dict) and "none" in always else None
 
     def normalize(self, value: float) -> float | None:
         """``value`` on the track's normalized scale (0 = lower, 1 = upper reference), or

@@ -28,28 +28,39 @@ def anchors() -> Any:
 
 
 def play_always(track: Any, agent: Any, seed: int) -> Any:
-    """A macro run's control on the measure interface, measuring every env step."""
+    """A macro run's control on the measure interface, measuring every env step (on a
+    sensor track with sensor 1, the exact reading of every feature)."""
     env = gym.make(track.env_id, **track.env_kwargs)
     n = int(env.unwrapped.action_space.n)  # type: ignore[attr-defined]
+    dims = int(env.unwrapped.observation_space.shape[0])  # type: ignore[index]
     obs, _ = env.reset(seed=seed)
     agent.reset(seed)
     done = False
     while not done:
-        assert obs[-1] == 1.0  # fresh: the previous step measured
-        control = int(agent.act(np.asarray(obs[:-1], dtype=np.float32))) % n
-        obs, _, terminated, truncated, _ = env.step(control + n)  # measure bit 1
+        assert obs[dims] == 1.0  # fresh: the previous step measured (sensor 1 read)
+        control = int(agent.act(np.asarray(obs[:dims], dtype=np.float32))) % n
+        obs, _, terminated, truncated, _ = env.step(control + n)  # measure bit / sensor 1
         done = terminated or truncated
     return env.get_wrapper_attr("ground_truth")
 
 
-@pytest.mark.parametrize("track_name", ["cartpole-sticky", "lunarlander-wind-defer"])
+@pytest.mark.parametrize(
+    ("track_name", "agent"),
+    [
+        ("cartpole-sticky", "clairvoyant-dmsoa-seed1"),
+        ("lunarlander-wind-defer", "clairvoyant-dmsoa-seed1"),
+        # cartpole-sticky's run on its sensor twin: the exact sensor is the dearest, so a
+        # reading pays no intrinsic reward (Bonus.choice_intrinsic: 2.0 - 2.0)
+        ("cartpole-sensors", "clairvoyant-dmsoa-seed1@cartpole-sticky"),
+    ],
+)
 def test_always_measure_is_paid_the_clairvoyants_true_extrinsic_return(
-    anchors: Any, track_name: str
+    anchors: Any, track_name: str, agent: str
 ) -> None:
     if "lunarlander" in track_name:
         pytest.importorskip("Box2D")
     track = load_track(track_name)
-    player = anchors.Player(track, "clairvoyant-dmsoa-seed1")
+    player = anchors.Player(track, agent)
     row = player.chunk(0, 2)
     assert row["measurements"] == [0, 0] and row["seeds"] == [anchors.SEED0, anchors.SEED0 + 1]
     for i, (extrinsic, steps) in enumerate(zip(row["extrinsic"], row["env_steps"], strict=True)):
@@ -57,6 +68,40 @@ def test_always_measure_is_paid_the_clairvoyants_true_extrinsic_return(
         assert truth.env_steps == steps and truth.measurements == steps  # same trajectory
         assert truth.costed_return == pytest.approx(extrinsic)
         assert truth.extrinsic_return == pytest.approx(extrinsic)
+
+
+def test_hindsight_measures_exactly_the_steps_that_pay_more(anchors: Any) -> None:
+    """Replayed in hindsight, the clairvoyant's episode is the same trajectory, measured
+    where its reward beats the bonus (and on the last step where the bonus is negative),
+    so it is paid the best of the two on every step."""
+    for name, cost in (("acrobot-paper", -0.85), ("lunarlander-paper", 0.1)):
+        if "lunarlander" in name:
+            pytest.importorskip("Box2D")
+        track = load_track(name)
+        plain, best = (anchors.Player(track, a) for a in ("clairvoyant", "hindsight-clairvoyant"))
+        for seed in (anchors.SEED0, anchors.SEED0 + 1):
+            plain.play(seed)
+            never = plain.truth_env.get_wrapper_attr("ground_truth")
+            best.play(seed)
+            truth = best.truth_env.get_wrapper_attr("ground_truth")
+            rewards = list(truth.step_extrinsic)
+            assert rewards == list(never.step_extrinsic) and never.measurements == 0
+            assert list(truth.step_measured) == [r > cost for r in rewards[:-1]] + [cost < 0]
+            paid = sum(max(r, cost) for r in rewards[:-1]) + rewards[-1] + max(cost, 0.0)
+            assert truth.costed_return == pytest.approx(paid)
+            assert truth.costed_return >= never.costed_return
+
+
+def test_hindsight_own_is_paid_at_least_what_the_entry_is_on_each_episode(anchors: Any) -> None:
+    pytest.importorskip("Box2D")
+    track = load_track("lunarlander-paper")
+    own, best = (
+        anchors.Player(track, a) for a in ("own-osmboa-seed0", "hindsight-own-osmboa-seed0")
+    )
+    mine, theirs = own.chunk(0, 2), best.chunk(0, 2)
+    assert mine["extrinsic"] == theirs["extrinsic"] and mine["env_steps"] == theirs["env_steps"]
+    assert sum(mine["measurements"]) > 0  # the entry measures as it chooses
+    assert all(b >= a for a, b in zip(mine["costed"], theirs["costed"], strict=True))
 
 
 def _row(agent: str, costed: float, extrinsic: float, episodes: int, sha: str) -> dict[str, Any]:
@@ -111,6 +156,45 @@ def test_anchors_take_the_best_of_enough_episodes_and_keep_exact_uppers(anchors:
     assert anchors.anchors(paper, few, keep_lower=True)["lower"] == paper.references["lower"]
 
 
+def test_hindsight_upper_and_sensor_tracks_always_anchor(anchors: Any) -> None:
+    paper = load_track("lunarlander-paper")
+    rows = {
+        ("lunarlander-paper", name): _row(name, costed, extrinsic, 1000, paper.sha256)
+        for name, costed, extrinsic in (
+            ("never", -90.0, -260.0),
+            ("clairvoyant-osmboa-seed0", 100.0, 180.0),
+            ("hindsight-own-osmboa-seed0", 700.0, 120.0),
+        )
+    }
+    refs = anchors.anchors(paper, rows)
+    assert refs["upper"]["score"] == 700.0
+    assert refs["upper"]["how"].startswith("hindsight-own-osmboa-seed0:")
+    assert "replayed with the same controls" in refs["upper"]["how"]
+    assert refs["always"]["score"] == 180.0  # the trained clairvoyant's, not hindsight's
+
+    sensors = load_track("cartpole-sensors")
+    donor = "clairvoyant-dmsoa-seed1@cartpole-sticky"
+    rows = {
+        ("cartpole-sensors", name): _row(name, costed, extrinsic, 1000, sensors.sha256)
+        for name, costed, extrinsic in (("never", 40.0, 14.0), (donor, 400.0, 199.0))
+    }
+    refs = anchors.anchors(sensors, rows)
+    assert refs["always"]["score"] == 199.0
+    assert "with sensor 'exact'" in refs["always"]["how"]
+    assert refs["always"]["how"].startswith("always-dmsoa-seed1@cartpole-sticky:")
+
+    lander = load_track("lunarlander-sensors")  # one reading per step never shows it all
+    with pytest.raises(ValueError, match="no sensor reads every feature"):
+        anchors.full_reading_sensor(lander)
+    rows = {
+        ("lunarlander-sensors", name): _row(name, costed, extrinsic, 1000, lander.sha256)
+        for name, costed, extrinsic in (("never", -180.0, -260.0), ("clairvoyant", 280.0, 200.0))
+    }
+    refs = anchors.anchors(lander, rows)
+    assert refs["always"] == {"none": anchors.NO_FULL_READING}
+    assert replace(lander, references=refs).no_always_reason == anchors.NO_FULL_READING
+
+
 def test_tabular_always_anchor_is_the_solvers_always_measure_optimum(anchors: Any) -> None:
     from acnomdp_envs.tabular import reference_values
 
@@ -147,6 +231,14 @@ def test_bad_input_is_refused_with_what_is_allowed(anchors: Any, monkeypatch: An
         anchors.check_agent(track, "clairvoyant-dmsoa-seed9")
     with pytest.raises(ValueError, match="no lean controller"):
         anchors.check_agent(load_track("trapchain-regret"), "clairvoyant")
+    with pytest.raises(ValueError, match="sticky_actions differs"):
+        anchors.check_agent(track, "clairvoyant-dmsoa-seed1@cartpole-paper")
+    with pytest.raises(ValueError, match="holds nothing"):
+        anchors.check_agent(load_track("lunarlander-defer"), "hindsight-clairvoyant")
+    with pytest.raises(ValueError, match="sticky_actions=0"):
+        anchors.check_agent(track, "hindsight-clairvoyant")
+    with pytest.raises(ValueError, match="takes a clairvoyant"):
+        anchors.check_agent(load_track("acrobot-paper"), "hindsight-never")
     with pytest.raises(SystemExit):
         anchors.main(["--track", "cartpole-sticky", "--agents", "oracle"])
     monkeypatch.setattr(anchors, "published_reset_seeds", lambda t: {anchors.SEED0 + 3})

@@ -72,6 +72,21 @@ def test_references_may_hold_the_always_anchor_and_nothing_else() -> None:
     assert (
         replace(track, references={"lower": refs["lower"], "upper": refs["upper"]}).always is None
     )
+    # a track may say why it has no always anchor: shown as n/a with the reason
+    from leaderboard.overview import track_row
+    from leaderboard.report import anchor_rows
+
+    none = replace(track, references={**refs, "always": {"none": "no full reading"}})
+    assert none.always is None and none.no_always_reason == "no full reading"
+    assert anchor_rows(none)[1][1] == [
+        "always-measure, best controller",
+        "n/a",
+        "n/a",
+        "no full reading",
+    ]
+    assert "| n/a: no full reading |" in track_row(none, [])
+    with pytest.raises(ValueError, match=r"references\.always\.none"):
+        replace(track, references={**refs, "always": {"none": " "}})
 
 
 @pytest.fixture(scope="module")
