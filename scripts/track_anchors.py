@@ -412,6 +412,35 @@ def _anchor(row: dict[str, Any], values: str, how: str) -> dict[str, Any]:
     }
 
 
+def finalists(rows: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The candidates played on the most episodes (those confirmed after a screening) and
+    the others (screened on fewer episodes): an anchor is the best of the first.
+
+    Example:
+        >>> kept, left = finalists([{"episodes": 1000}, {"episodes": 200}])
+        >>> [r["episodes"] for r in kept], [r["episodes"] for r in left]
+        ([1000], [200])
+    """
+    most = max((r["episodes"] for r in rows), default=0)
+    return [r for r in rows if r["episodes"] == most], [r for r in rows if r["episodes"] < most]
+
+
+def screened_text(rows: list[dict[str, Any]]) -> str:
+    """How the screened-out candidates are named in an anchor's ``how``.
+
+    Example:
+        >>> screened_text([{"agent": "b", "episodes": 200}, {"agent": "a", "episodes": 200}])
+        '; screened on 200 episodes and not confirmed: a, b'
+    """
+    groups: dict[int, list[str]] = {}
+    for r in rows:
+        groups.setdefault(int(r["episodes"]), []).append(str(r["agent"]))
+    return "".join(
+        f"; screened on {n} episodes and not confirmed: {', '.join(sorted(names))}"
+        for n, names in sorted(groups.items())
+    )
+
+
 def _lower(track: Track, mine: dict[str, dict[str, Any]], min_lower: int) -> dict[str, Any]:
     """The best no-training agent with at least ``min_lower`` episodes, as an anchor."""
     lows = [r for a, r in mine.items() if a in probe_tracks.REFERENCE_AGENTS]
@@ -452,8 +481,9 @@ def anchors(
     if any(word in current.get("how", "") for word in EXACT_UPPER):
         out["upper"] = current
     elif clairs:
+        clairs, screened = finalists(clairs)
         best = max(clairs, key=lambda r: float(np.mean(r["costed"])))
-        played = ", ".join(sorted(r["agent"] for r in clairs))
+        played = ", ".join(sorted(r["agent"] for r in clairs)) + screened_text(screened)
         hindsight = (
             f"; {HINDSIGHT}*: the same episode replayed with the same controls, measuring "
             "each env step iff that pays more than not measuring it"
@@ -491,14 +521,16 @@ def anchors(
             raise ValueError(f"{track.name}: the always anchor needs the bonus cost model")
         sensor = full_reading_sensor(track)
         reading = f" with sensor {sensor!r}" if sensor else ""
+        trained, screened = finalists(trained)
         best = max(trained, key=lambda r: float(np.mean(r["extrinsic"])))
+        names = ", ".join(sorted(r["agent"] for r in trained)) + screened_text(screened)
         out["always"] = _anchor(
             best,
             "extrinsic",
             f"{best['agent'].replace('clairvoyant', 'always', 1)}: a published run's "
             f"control on the measured state, measuring every env step{reading} (a bonus "
             "track pays that agent its true extrinsic return); the best of "
-            f"{', '.join(sorted(r['agent'].replace('clairvoyant', 'always', 1) for r in trained))}",
+            f"{names.replace('clairvoyant', 'always')}",
         )
     elif "always" in track.references:
         out["always"] = track.references["always"]

@@ -166,8 +166,11 @@ def test_hindsight_upper_and_sensor_tracks_always_anchor(anchors: Any) -> None:
             ("hindsight-own-osmboa-seed0", 700.0, 120.0),
         )
     }
+    screened = _row("clairvoyant", 800.0, 200.0, 200, paper.sha256)  # too few episodes
+    rows[("lunarlander-paper", "clairvoyant")] = screened
     refs = anchors.anchors(paper, rows)
     assert refs["upper"]["score"] == 700.0
+    assert "screened on 200 episodes and not confirmed: clairvoyant" in refs["upper"]["how"]
     assert refs["upper"]["how"].startswith("hindsight-own-osmboa-seed0:")
     assert "replayed with the same controls" in refs["upper"]["how"]
     assert refs["always"]["score"] == 180.0  # the trained clairvoyant's, not hindsight's
