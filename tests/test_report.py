@@ -75,7 +75,7 @@ def test_both_outputs_show_the_three_anchors_with_their_normalized_scores() -> N
     page = html_page(loaded)
     assert f'id="anchors-{track.name}"' in page
     assert f"<td>{always['score']} [{always['ci'][0]}, {always['ci'][1]}]</td>" in page
-    bare = load_track("acrobot-paper")  # no references
+    bare = load_track("pong-paper")  # no references
     summaries, rejected = load_track_results(bare, PUBLISHED_RESULTS_DIR, reps=200)
     text = markdown([(bare, summaries[:1], rejected)])
     assert "always-measure, best controller" not in text and "Anchors" not in text
