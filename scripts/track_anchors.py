@@ -490,6 +490,11 @@ def anchors(
             if any(r["agent"].startswith(HINDSIGHT) for r in clairs)
             else ""
         )
+        if any(r["agent"].startswith(HINDSIGHT + OWN) for r in clairs):
+            hindsight += (
+                f" ({HINDSIGHT}{OWN}*: the episode the published run plays itself, on its "
+                "own interface and observations, so paid at least what the run is)"
+            )
         out["upper"] = _anchor(
             best,
             "costed",
