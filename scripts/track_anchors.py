@@ -35,7 +35,7 @@ A clairvoyant never measures, so it is paid as an agent that never measures: the
 clairvoyant is an upper reference candidate. The same trajectory with every env step
 measured is an always-measure agent, and on a bonus track measuring every step pays
 exactly the true extrinsic return (no bonus is earned), so each trained clairvoyant's
-extrinsic return is its always-measure score (``tests/test_scripts.py`` plays both and
+extrinsic return is its always-measure score (``tests/test_track_anchors.py`` plays both and
 checks it episode by episode). The always anchor is the best of them. On a sensor track
 the always-measure agent reads, every env step, the sensor that reads every feature
 exactly at the dearest price, so a bonus track pays it its true extrinsic return again
