@@ -11,6 +11,12 @@ CartPole, Acrobot, FrozenLake4x4 and LunarLander (``"noisy"`` on Box spaces only
 dict / tuple / no-flag / flag / sticky variants, ``gym.make_vec`` (batched CartPole and
 ``"sync"`` Acrobot) and rock-paper-scissors (AEC and Parallel, both interfaces).
 
+The sensor configurations (``sensor/...``, ``vec/.../sensors-...``, ``ma/.../sensors``):
+three sensors (exact; noisy on some features; one feature with the reward hidden), one
+noisy sensor of every feature and one exact sensor at a price, over every cost model x
+reward mode, two stale fills and the variants, on the same tasks, the vector envs and
+rock-paper-scissors.
+
 Usage::
 
     python scripts/golden_traces.py --out runs/golden/base.json
@@ -32,6 +38,7 @@ import gymnasium as gym
 import numpy as np
 
 import acnomdp_envs  # noqa: F401  (registers the ids)
+from acnomdp_envs.rules.sensors import Confusion, Gaussian, Sensor
 from acnomdp_envs.vector.wrapper import ground_truths
 
 TASKS = ("CartPole", "Acrobot", "FrozenLake4x4", "LunarLander")
@@ -46,6 +53,15 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "flag": {"obs_flag": True},
     "sticky": {"sticky_actions": 0.1},
     "noisy-dict-sticky": {"stale": "noisy", "obs_mode": "dict", "sticky_actions": 0.2},
+}
+SENSOR_STALES = ("last", "random")
+SENSOR_VARIANTS: dict[str, dict[str, Any]] = {
+    "dict": {"obs_mode": "dict"},
+    "tuple": {"action_encoding": "tuple"},
+    "noflag": {"obs_flag": False},
+    "flag": {"obs_flag": True},
+    "sticky": {"sticky_actions": 0.1},
+    "zeros-dict": {"stale": "zeros", "obs_mode": "dict"},
 }
 SEEDS = (3, 11)
 STEPS = 60
@@ -151,8 +167,93 @@ def multiagent_trace(api: str, settings: dict[str, Any]) -> str:
     return h.hexdigest()
 
 
+def sensor_sets(task: str) -> dict[str, list[Sensor]]:
+    """The sensor settings hashed on ``task``: three sensors, one noisy, one exact."""
+    if task.startswith("FrozenLake"):
+        blur = Confusion(0.7 * np.eye(16) + 0.3 * np.roll(np.eye(16), 1, axis=1))
+        three = [
+            Sensor("exact", 0.3),
+            Sensor("blur", 0.1, blur),
+            Sensor("hidden", 0.05, reveals_reward=False),
+        ]
+        return {"three": three, "one-noisy": [Sensor("blur", 0.2, blur)]}
+    three = [
+        Sensor("exact", 0.3),
+        Sensor("noisy", 0.1, Gaussian(0.05), features=(0, 2)),
+        Sensor("blind", 0.05, features=(1,), reveals_reward=False),
+    ]
+    return {
+        "three": three,
+        "one-noisy": [Sensor("noisy", 0.2, Gaussian(0.1))],
+        "one-exact": [Sensor("exact", 0.7)],
+    }
+
+
+def sensor_configurations() -> Iterator[tuple[str, Callable[[], str]]]:
+    """The configurations with ``sensors=``: single envs, vector envs, multi-agent."""
+    for task in TASKS:
+        env_id = f"ACNOMDP-{task}-v0"
+        sets = sensor_sets(task)
+        for interface in INTERFACES:
+            for cost_model in COST_MODELS:
+                for mode in REWARD_MODES:
+                    for stale in SENSOR_STALES:
+                        settings: dict[str, Any] = {
+                            "interface": interface,
+                            "cost_model": cost_model,
+                            "reward_mode": mode,
+                            "stale": stale,
+                            "sensors": sets["three"],
+                        }
+                        if cost_model == "penalty":
+                            settings["cost"] = 0.3
+                        name = f"sensor/{task}/{interface}/{cost_model}/{mode}/{stale}"
+                        yield name, lambda e=env_id, s=settings: single_trace(e, s)
+            for variant, extra in SENSOR_VARIANTS.items():
+                if extra.get("obs_flag") and task.startswith("FrozenLake"):
+                    continue
+                for set_name, sensors in sets.items():
+                    settings = {"interface": interface, "sensors": sensors, **extra}
+                    name = f"sensor/{task}/{interface}/{variant}/{set_name}"
+                    yield name, lambda e=env_id, s=settings: single_trace(e, s)
+    vec_sets = sensor_sets("CartPole")
+    for interface in INTERFACES:
+        for set_name in ("three", "one-noisy"):
+            for extra_name, extra in (("plain", {}), ("defer-noisy", VECTOR_EXTRA)):
+                settings = {"interface": interface, "sensors": vec_sets[set_name], **extra}
+                yield (
+                    f"vec/CartPole/batched/{interface}/sensors-{set_name}/{extra_name}",
+                    lambda s=settings: vector_trace("ACNOMDP-CartPole-v0", "vector_entry_point", s),
+                )
+                yield (
+                    f"vec/Acrobot/sync/{interface}/sensors-{set_name}/{extra_name}",
+                    lambda s=settings: vector_trace("ACNOMDP-Acrobot-v0", "sync", s),
+                )
+        dict_settings = {"interface": interface, "sensors": vec_sets["three"], "obs_mode": "dict"}
+        yield (
+            f"vec/CartPole/batched/{interface}/sensors-three/dict",
+            lambda s=dict_settings: vector_trace("ACNOMDP-CartPole-v0", "vector_entry_point", s),
+        )
+    blurry = Confusion(0.7 * np.eye(4) + 0.1 * (1 - np.eye(4)))
+    ma_sensors = {"player_0": [Sensor("exact", 0.1), Sensor("blurry", 0.02, blurry)]}
+    for api in ("aec", "parallel"):
+        for interface in INTERFACES:
+            for extra_name, extra in (("plain", {}), ("dict-defer", MA_EXTRA)):
+                settings = {"interface": interface, "sensors": ma_sensors, **extra}
+                yield (
+                    f"ma/rps/{api}/{interface}/sensors/{extra_name}",
+                    lambda a=api, s=settings: multiagent_trace(a, s),
+                )
+
+
 def configurations() -> Iterator[tuple[str, Callable[[], str]]]:
     """Every configuration's name and the function that hashes its trace."""
+    yield from plain_configurations()
+    yield from sensor_configurations()
+
+
+def plain_configurations() -> Iterator[tuple[str, Callable[[], str]]]:
+    """The configurations without sensors (the set of the first golden file)."""
     for task in TASKS:
         env_id = f"ACNOMDP-{task}-v0"
         for interface in INTERFACES:
@@ -209,9 +310,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, help="write the hashes to this JSON file")
     parser.add_argument("--check", type=Path, help="compare with the hashes in this file")
     parser.add_argument("--only", default="", help="only configurations whose name has this")
+    parser.add_argument(
+        "--plain", action="store_true", help="only the configurations without sensors"
+    )
     args = parser.parse_args(argv)
     hashes = {}
-    for name, trace in configurations():
+    for name, trace in plain_configurations() if args.plain else configurations():
         if args.only in name:
             hashes[name] = trace()
     if args.out:
