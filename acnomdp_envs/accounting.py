@@ -9,6 +9,7 @@ truth is part of what an agent receives.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Any
 
@@ -160,8 +161,9 @@ class RewardAccountant:
         self.env_steps = 0
         self.terminated = False
         self.truncated = False
-        #: Per env step: ``(measured, true extrinsic reward, reward paid, control applied)``.
-        self.step_log: list[tuple[bool, float, float, Any]] = []
+        #: Per env step: ``(measured or the choice 0..m, true extrinsic reward, reward
+        #: paid, control applied)``.
+        self.step_log: list[tuple[bool | int, float, float, Any]] = []
         self.decision_env_steps: list[int] = []
         #: Env steps whose control was the previous one by ``sticky_actions``.
         self.sticky_repeats = 0
@@ -201,13 +203,14 @@ class RewardAccountant:
         )
 
     def pay(
-        self, r_ext: float, measured: bool, done: bool, control: Any = None
+        self, r_ext: float, measured: bool | int, done: bool, control: Any = None
     ) -> tuple[float, float, float]:
         """Account one env step; return ``(paid, intrinsic_paid, extrinsic_paid)``.
 
         Args:
             r_ext: The base env's (true) reward for the step.
-            measured: Whether the step's next state is measured.
+            measured: Whether the step's next state is measured; with sensors, the
+                choice that read it (0: none, ``s``: sensor ``s``).
             done: Whether the step ended the episode (terminated or truncated).
             control: The control the base env was given (for ``step_control``; ``None``
                 where the caller records no controls).
@@ -225,6 +228,19 @@ class RewardAccountant:
         self.step_log.append((measured, r_ext, paid, control))
         return paid, intrinsic, extrinsic
 
+    def fresh(self) -> RewardAccountant:
+        """A new accountant of the same table and interface, at the start of an episode.
+
+        Example:
+            >>> accountant = RewardAccountant(cost=0.5, cost_model="bonus", reward_mode="defer")
+            >>> _ = accountant.pay(1.0, measured=True, done=False)
+            >>> accountant.fresh().env_steps, accountant.fresh().rule is accountant.rule
+            (0, True)
+        """
+        new = copy.copy(self)
+        new.reset()
+        return new
+
     def snapshot(self) -> EpisodeGroundTruth:
         """The ground truth of the current episode, as an immutable record."""
         unmeasured = self.env_steps - self.measurements
@@ -241,7 +257,7 @@ class RewardAccountant:
             measurements=self.measurements,
             env_steps=self.env_steps,
             decisions=self.decisions,
-            step_measured=tuple(s[0] for s in log),
+            step_measured=tuple(bool(s[0]) for s in log),
             step_extrinsic=tuple(s[1] for s in log),
             step_paid=tuple(s[2] for s in log),
             decision_env_steps=(
@@ -279,8 +295,10 @@ class SensorGroundTruth(EpisodeGroundTruth):
 
 
 class SensorAccountant(RewardAccountant):
-    """The :class:`RewardAccountant` of an env with sensors: each env step is paid by its
-    choice ``0..m`` (:meth:`~acnomdp_envs.rules.payment.PaymentRule.pay_choice`).
+    """The :class:`RewardAccountant` of an env with sensors: :meth:`pay` takes each env
+    step's choice ``0..m`` (its rule is the sensors'
+    :class:`~acnomdp_envs.rules.payment.PaymentRule`) and the snapshot adds the readings
+    and the price paid per sensor.
 
     Args:
         cost: The config's ``cost`` (unused by the payment: the prices replace it).
@@ -296,14 +314,14 @@ class SensorAccountant(RewardAccountant):
         >>> accountant = SensorAccountant(
         ...     0.0, "penalty", "withhold", ("exact", "cheap"), (0.5, 0.125), (True, True)
         ... )
-        >>> accountant.pay_choice(1.0, choice=2, done=False)  # (paid, intrinsic, extrinsic)
+        >>> accountant.pay(1.0, 2, done=False)  # (paid, intrinsic, extrinsic)
         (0.875, -0.125, 1.0)
         >>> truth = accountant.snapshot()
         >>> truth.sensor_readings, truth.sensor_price_paid, truth.costed_return
         ((0, 1), (0.0, 0.125), 0.875)
     """
 
-    __slots__ = ("choice_counts", "names", "prices", "step_choice")
+    __slots__ = ("names", "prices")
 
     def __init__(
         self,
@@ -322,37 +340,21 @@ class SensorAccountant(RewardAccountant):
             self.cost, cost_model, reward_mode, prices=self.prices, reveals_reward=reveals_reward
         )
 
-    def reset(self) -> None:
-        super().reset()
-        self.choice_counts = [0] * (len(self.prices) + 1)
-        self.step_choice: list[int] = []
-
     def pay_choice(
         self, r_ext: float, choice: int, done: bool, control: Any = None
     ) -> tuple[float, float, float]:
-        """Account one env step read by ``choice`` (0: none); return ``(paid,
-        intrinsic_paid, extrinsic_paid)``."""
-        self.env_steps += 1
-        self.extrinsic_return += r_ext
-        if choice:
-            self.measurements += 1
-        self.choice_counts[choice] += 1
-        intrinsic, extrinsic, self.deferred, withheld = self.rule.pay_choice(
-            r_ext, choice, done, self.deferred
-        )
-        if withheld:
-            self.withheld += withheld
-        paid = intrinsic + extrinsic
-        self.step_log.append((choice > 0, r_ext, paid, control))
-        self.step_choice.append(choice)
-        return paid, intrinsic, extrinsic
+        """Account one env step read by ``choice`` (0: none): :meth:`pay`."""
+        return self.pay(r_ext, choice, done, control)
 
     def snapshot(self) -> SensorGroundTruth:
         """The ground truth of the current episode, with the per-sensor counts."""
         base = super().snapshot()
+        counts = [0] * (len(self.prices) + 1)
+        for step in self.step_log:
+            counts[step[0]] += 1
         table = self.rule.choice_intrinsic
-        intrinsic = sum((n * table[c] for c, n in enumerate(self.choice_counts) if n), 0.0)
-        readings = tuple(self.choice_counts[1:])
+        intrinsic = sum((n * table[c] for c, n in enumerate(counts) if n), 0.0)
+        readings = tuple(counts[1:])
         fields = {**base.__dict__, "intrinsic_paid": intrinsic}
         fields["costed_return"] = intrinsic + base.extrinsic_paid
         return SensorGroundTruth(
@@ -360,5 +362,5 @@ class SensorAccountant(RewardAccountant):
             sensor_names=self.names,
             sensor_readings=readings,
             sensor_price_paid=tuple(n * p for n, p in zip(readings, self.prices, strict=True)),
-            step_sensor=tuple(self.step_choice),
+            step_sensor=tuple(s[0] for s in self.step_log),
         )

@@ -352,29 +352,29 @@ class PaymentRule:
         self._reveals_table = np.array(self.choice_reveals, np.bool_)
 
     def pay(
-        self, r_ext: float, measured: bool, done: bool, held: float
+        self, r_ext: float, measured: bool | int, done: bool, held: float
     ) -> tuple[float, float, float, float]:
         """One env step: ``(intrinsic, extrinsic, held afterwards, withheld)``.
 
-        A measured step, or the step that ends the episode, pays ``r_ext`` and all that
-        is held; any other step leaves ``r_ext`` to the reward mode.
+        ``measured`` is the step's choice: ``False``/``0`` no reading, ``True``/``1`` a
+        measurement (with sensors: ``s`` in ``1..m``, a reading by sensor ``s``). The
+        intrinsic part is :attr:`choice_intrinsic`; a step that counts as measured for
+        the reward mode (:attr:`choice_reveals`), or the step that ends the episode,
+        pays ``r_ext`` and all that is held; any other step leaves ``r_ext`` to the
+        reward mode.
         """
-        if measured:
-            return self.measured_intrinsic, r_ext + held if held else r_ext, 0.0, 0.0
+        intrinsic = self.choice_intrinsic[measured]
+        if self.choice_reveals[measured]:
+            return intrinsic, r_ext + held if held else r_ext, 0.0, 0.0
         if done:
-            return self.unmeasured_intrinsic, r_ext + held, 0.0, 0.0
+            return intrinsic, r_ext + held, 0.0, 0.0
         extrinsic, held, withheld = self.reward_mode.unmeasured(r_ext, held)
-        return self.unmeasured_intrinsic, extrinsic, held, withheld
+        return intrinsic, extrinsic, held, withheld
 
     def pay_choice(
         self, r_ext: float, choice: int, done: bool, held: float
     ) -> tuple[float, float, float, float]:
-        """With sensors, one env step by its choice ``0..m``: ``(intrinsic, extrinsic,
-        held afterwards, withheld)``.
-
-        The intrinsic part is :attr:`choice_intrinsic`; the extrinsic part is
-        :meth:`pay`'s, the step counting as measured iff the chosen sensor reveals the
-        reward (:attr:`choice_reveals`).
+        """With sensors, one env step by its choice ``0..m``: :meth:`pay`.
 
         Example:
             >>> prices, reveals = [0.5, 0.1], [True, False]
@@ -384,13 +384,34 @@ class PaymentRule:
             >>> rule.pay_choice(1.0, choice=1, done=False, held=1.0)  # dear: pays the held 1.0
             (0.0, 2.0, 0.0, 0.0)
         """
-        intrinsic = self.choice_intrinsic[choice]
-        if self.choice_reveals[choice]:
-            return intrinsic, r_ext + held if held else r_ext, 0.0, 0.0
-        if done:
-            return intrinsic, r_ext + held, 0.0, 0.0
-        extrinsic, held, withheld = self.reward_mode.unmeasured(r_ext, held)
-        return intrinsic, extrinsic, held, withheld
+        return self.pay(r_ext, choice, done, held)
+
+    def pay_batch(
+        self,
+        r_ext: FloatArray,
+        measured: npt.NDArray[Any],
+        done: BoolArray,
+        held: FloatArray,
+        active: BoolArray | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """One env step of every sub-env: ``(intrinsic, extrinsic, held afterwards)``.
+
+        :meth:`pay` row by row: ``measured`` holds each row's measured bit (booleans)
+        or, with sensors, its choice ``0..m`` (integers). Rows not ``active`` take no
+        step: their ``r_ext`` must be 0 and ``measured``/``done`` False (0), so they pay
+        0 and keep what they hold. (A batch keeps no withheld total: the ground truth
+        replays its log through :meth:`pay`.)
+        """
+        if measured.dtype == np.bool_:
+            intrinsic = self.cost_model.intrinsic_batch(measured, active)
+            reveals: BoolArray = measured
+        else:
+            intrinsic = self._intrinsic_table[measured]
+            if active is not None:
+                intrinsic = np.where(active, intrinsic, 0.0)
+            reveals = self._reveals_table[measured]
+        extrinsic, held_after = self._extrinsic_batch(r_ext, reveals, done, held)
+        return intrinsic, extrinsic, held_after
 
     def pay_choice_batch(
         self,
@@ -400,16 +421,8 @@ class PaymentRule:
         held: FloatArray,
         active: BoolArray | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """With sensors, one env step of every sub-env by its choice: ``(intrinsic,
-        extrinsic, held afterwards)``, :meth:`pay_choice` row by row (rows not
-        ``active`` pay 0 and keep what they hold, as in :meth:`pay_batch`)."""
-        intrinsic: FloatArray = self._intrinsic_table[choice]
-        if active is not None:
-            intrinsic = np.where(active, intrinsic, 0.0)
-        extrinsic, held_after = self._extrinsic_batch(
-            r_ext, self._reveals_table[choice], done, held
-        )
-        return intrinsic, extrinsic, held_after
+        """With sensors, one env step of every sub-env by its choice: :meth:`pay_batch`."""
+        return self.pay_batch(r_ext, choice, done, held, active)
 
     def _extrinsic_batch(
         self, r_ext: FloatArray, measured: BoolArray, done: BoolArray, held: FloatArray
@@ -422,25 +435,6 @@ class PaymentRule:
         now, held_after = self.reward_mode.unmeasured_batch(r_ext, held)
         extrinsic = np.where(pay_now, r_ext + held, now)
         return extrinsic, np.where(pay_now, 0.0, held_after)
-
-    def pay_batch(
-        self,
-        r_ext: FloatArray,
-        measured: BoolArray,
-        done: BoolArray,
-        held: FloatArray,
-        active: BoolArray | None = None,
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """One env step of every sub-env: ``(intrinsic, extrinsic, held afterwards)``.
-
-        The same table as :meth:`pay`, row by row. Rows not ``active`` take no step:
-        their ``r_ext`` must be 0 and ``measured``/``done`` False, so they pay 0 and keep
-        what they hold. (A batch keeps no withheld total: the ground truth replays its
-        log through :meth:`pay`.)
-        """
-        intrinsic = self.cost_model.intrinsic_batch(measured, active)
-        extrinsic, held_after = self._extrinsic_batch(r_ext, measured, done, held)
-        return intrinsic, extrinsic, held_after
 
 
 def payment_table() -> list[tuple[str, str, str]]:

@@ -80,8 +80,10 @@ class BatchAccountant:
         self.cost_model: CostModel = cost_model
         self.reward_mode: RewardMode = reward_mode
         self.one_step = one_step
+        #: The core accountant an episode is replayed through (its table: :attr:`rule`).
+        self.core = RewardAccountant(self.cost, cost_model, reward_mode, one_step)
         #: The payment table this accountant applies, in its batched form.
-        self.rule = PaymentRule(self.cost, cost_model, reward_mode)
+        self.rule: PaymentRule = self.core.rule
         n = self.num_envs
         self.deferred: FloatArray = np.zeros(n)
         # One int64 array for every per-episode count, so a reset zeroes them in one
@@ -119,7 +121,7 @@ class BatchAccountant:
     def pay(
         self,
         r: FloatArray,
-        measured: BoolArray,
+        measured: npt.NDArray[Any],
         done: BoolArray,
         control: npt.NDArray[Any] | None = None,
         active: BoolArray | None = None,
@@ -129,19 +131,20 @@ class BatchAccountant:
 
         Args:
             r: The true extrinsic rewards (float64; kept by reference in the log).
-            measured: Whether each step's next state is measured.
+            measured: Whether each step's next state is measured (booleans); with
+                sensors, each step's choice ``0..m`` (integers, 0: no reading).
             done: Whether each step ended its episode.
             control: The controls applied, one row per sub-env (kept by reference:
                 pass an array nobody changes), for the ground truth's ``step_control``.
             active: The sub-envs that take a step (``None``: every one). The others pay
-                0 and keep their state; ``measured`` and ``done`` must be False there.
+                0 and keep their state; ``measured`` and ``done`` must be False (0) there.
         """
         if active is None:
             self.env_steps += 1
         else:
             self.env_steps += active
             r = np.where(active, r, 0.0)
-        self.measurements += measured
+        self.measurements += measured if measured.dtype == np.bool_ else measured > 0
         intrinsic, extrinsic, self.deferred = self.rule.pay_batch(
             r, measured, done, self.deferred, active
         )
@@ -240,16 +243,16 @@ class BatchAccountant:
     def snapshot(self, i: int) -> EpisodeGroundTruth:
         """The ground truth of sub-env ``i``'s current (or just finished) episode.
 
-        Replays the logged steps through the core :class:`RewardAccountant`, so the
-        truth follows the core's payment table by construction.
+        Replays the logged steps through a fresh copy of the core accountant
+        (:attr:`core`), so the truth follows the core's payment table by construction.
         """
-        accountant = self._core()
+        accountant = self.core.fresh()
         measured, rewards, controls = self._episode_log(i)
         ended = bool(self.terminated[i] or self.truncated[i])
         last = len(rewards) - 1
         steps = zip(measured, rewards, controls or [None] * len(rewards), strict=True)
         for t, (m, r, c) in enumerate(steps):
-            self._replay(accountant, r, m, ended and t == last, c)
+            accountant.pay(r, m, ended and t == last, c)
         if not self.one_step:
             start = int(self._start[i])
             for row, taken in zip(self._decision_row, self._decision_taken, strict=True):
@@ -260,20 +263,12 @@ class BatchAccountant:
         accountant.sticky_repeats = int(self.sticky_repeats[i])
         return accountant.snapshot()
 
-    def _core(self) -> RewardAccountant:
-        """A fresh core accountant of this accountant's table (to replay an episode)."""
-        return RewardAccountant(self.cost, self.cost_model, self.reward_mode, self.one_step)
-
-    def _replay(
-        self, accountant: RewardAccountant, r: float, logged: Any, done: bool, control: Any
-    ) -> None:
-        """Pay one logged step (``logged``: its measured bit) through the core."""
-        accountant.pay(r, logged, done, control)
-
 
 class BatchSensorAccountant(BatchAccountant):
-    """The :class:`BatchAccountant` of an env with sensors: each env step is paid by its
-    choice ``0..m`` (:meth:`~acnomdp_envs.rules.payment.PaymentRule.pay_choice_batch`).
+    """The :class:`BatchAccountant` of an env with sensors: :meth:`pay` takes each env
+    step's choice ``0..m``; the core it replays through is a
+    :class:`~acnomdp_envs.accounting.SensorAccountant`, so the truth (per-sensor
+    readings and price paid included) is the single env's by construction.
 
     Args:
         num_envs, cost, cost_model, reward_mode, one_step: As for :class:`BatchAccountant`.
@@ -282,15 +277,11 @@ class BatchSensorAccountant(BatchAccountant):
         reveals_reward: Per sensor, whether its reading counts as measured for the
             reward mode.
 
-    The log keeps each step's choice; :meth:`snapshot` replays it through the core
-    :class:`~acnomdp_envs.accounting.SensorAccountant`, so the truth (per-sensor
-    readings and price paid included) is the single env's by construction.
-
     Example:
         >>> accountant = BatchSensorAccountant(
         ...     2, 0.0, "penalty", "withhold", ("exact", "cheap"), (0.5, 0.125), (True, True)
         ... )
-        >>> paid, *_ = accountant.pay_choice(np.ones(2), np.array([0, 2]), np.zeros(2, bool))
+        >>> paid, *_ = accountant.pay(np.ones(2), np.array([0, 2]), np.zeros(2, bool))
         >>> paid.tolist()
         [0.0, 0.875]
         >>> truth = accountant.snapshot(1)
@@ -310,12 +301,10 @@ class BatchSensorAccountant(BatchAccountant):
         one_step: bool = True,
     ) -> None:
         super().__init__(num_envs, cost, cost_model, reward_mode, one_step)
-        self.names = tuple(names)
-        self.prices = tuple(prices)
-        self.reveals_reward = tuple(reveals_reward)
-        self.rule = PaymentRule(
-            self.cost, cost_model, reward_mode, prices=self.prices, reveals_reward=reveals_reward
+        self.core = SensorAccountant(
+            self.cost, cost_model, reward_mode, names, prices, reveals_reward, one_step
         )
+        self.rule = self.core.rule
 
     def pay_choice(
         self,
@@ -325,42 +314,11 @@ class BatchSensorAccountant(BatchAccountant):
         control: npt.NDArray[Any] | None = None,
         active: BoolArray | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """One env step of every (or every ``active``) sub-env by its ``choice`` (0: no
-        reading; 0 where not active); ``(paid, intrinsic, extrinsic)``, as :meth:`pay`."""
-        if active is None:
-            self.env_steps += 1
-        else:
-            self.env_steps += active
-            r = np.where(active, r, 0.0)
-        self.measurements += choice > 0
-        intrinsic, extrinsic, self.deferred = self.rule.pay_choice_batch(
-            r, choice, done, self.deferred, active
-        )
-        self._log_measured.append(np.array(choice, np.int64))
-        self._log_reward.append(r)
-        self._log_active.append(None if active is None else active.copy())
-        self._log_control.append(control)
-        return intrinsic + extrinsic, intrinsic, extrinsic
+        """One env step of every (or every ``active``) sub-env by its ``choice``: :meth:`pay`."""
+        return self.pay(r, choice, done, control, active)
 
     def snapshot(self, i: int) -> SensorGroundTruth:
         """The ground truth of sub-env ``i``'s episode, per-sensor counts included."""
         truth = super().snapshot(i)
         assert isinstance(truth, SensorGroundTruth)
         return truth
-
-    def _core(self) -> SensorAccountant:
-        return SensorAccountant(
-            self.cost,
-            self.cost_model,
-            self.reward_mode,
-            self.names,
-            self.prices,
-            self.reveals_reward,
-            self.one_step,
-        )
-
-    def _replay(
-        self, accountant: RewardAccountant, r: float, logged: Any, done: bool, control: Any
-    ) -> None:
-        assert isinstance(accountant, SensorAccountant)
-        accountant.pay_choice(r, logged, done, control)
