@@ -397,9 +397,17 @@ def test_make_vec_one_exact_sensor_is_the_plain_batched_layer_at_its_price() -> 
     assert ground_truths(plain) == ground_truths(sensed)
 
 
-def test_vector_layers_name_the_wrapper_that_takes_the_sensors() -> None:
-    with pytest.raises(ValueError, match="SensorVectorWrapper"):
-        ACNOMDPVectorWrapper(CartPoleBatchVectorEnv(2, None), 1.0, sensors=CARTPOLE_SENSORS)
+def test_the_one_vector_layer_takes_sensors_under_either_name() -> None:
+    """ACNOMDPVectorWrapper's steps are the sensors' steps: SensorVectorWrapper is the
+    same layer under the name vector_layer gives it, which insists on sensors."""
+    plain_named = ACNOMDPVectorWrapper(
+        CartPoleBatchVectorEnv(2, None), 1.0, sensors=CARTPOLE_SENSORS
+    )
+    named = SensorVectorWrapper(CartPoleBatchVectorEnv(2, None), 1.0, sensors=CARTPOLE_SENSORS)
+    assert plain_named.single_action_space == named.single_action_space == spaces.Discrete(8)
+    assert_same(plain_named.reset(seed=1), named.reset(seed=1))
+    actions = np.array([1 + 2 * 2, 2 * 3])
+    assert_same(plain_named.step(actions), named.step(actions))
     with pytest.raises(ValueError, match="ACNOMDPVectorWrapper"):
         SensorVectorWrapper(CartPoleBatchVectorEnv(2, None), 1.0, sensors=[Sensor("x", 0.5)])
     with pytest.raises(ValueError, match="needs sensors"):

@@ -533,6 +533,9 @@ class SensorSuite:
         feature_masks: ``(m, F)`` booleans: which features each sensor reveals.
         choice_reveals_reward: Per choice ``0..m``: whether the step counts as measured
             for the reward modes (``False`` for choice 0, no reading).
+        shows_base_info: Per sensor, whether its reading shows the base env's info
+            (exact and revealing every feature; else the info could tell what the
+            reading hides).
 
     Example:
         >>> blurry = Sensor("blurry", 0.01, Confusion(((0.8, 0.2), (0.2, 0.8))))
@@ -569,6 +572,10 @@ class SensorSuite:
         self.max_price = max(self.prices)
         self.reveals_reward: tuple[bool, ...] = tuple(s.reveals_reward for s in self.sensors)
         self.choice_reveals_reward: tuple[bool, ...] = (False, *self.reveals_reward)
+        self.shows_base_info: tuple[bool, ...] = tuple(
+            isinstance(s.noise, Exact) and bool(mask.all())
+            for s, mask in zip(self.sensors, masks, strict=True)
+        )
 
     @property
     def full_single(self) -> bool:

@@ -100,6 +100,11 @@ class BatchObservationFormatter:
             self._flag_shape = (n,) + (1,) * (flag_ndim - 1)
         else:
             self.last = np.zeros((n, *shape), dtype)
+        #: Where the base env writes the measured rows' observations (:meth:`write`, its
+        #: ``observe``): here the last measurement itself.
+        self.true = self.last
+        #: Per sub-env, steps since its last measurement (dict mode).
+        self.since: npt.NDArray[np.int64] = np.zeros(n, np.int64)
         self._row_shape = (n,) + (1,) * len(shape)  # a (num_envs,) mask against `last`
         self._small_rows = math.prod(shape) <= 64
         #: The fill rule (:mod:`acnomdp_envs.rules.stale`), its batched form.
@@ -124,8 +129,13 @@ class BatchObservationFormatter:
             idx = rows.nonzero()[0]
             self.last[idx] = obs[idx]
 
-    def build(self, measured: BoolArray, since: npt.NDArray[np.int64] | None = None) -> Any:
-        """The batch the agent receives (``since``: steps since measurement, dict mode)."""
+    def build(self, measured: BoolArray, resets: BoolArray | None = None) -> Any:
+        """The batch the agent receives: the rows ``measured`` (the reset rows among them)
+        show :attr:`last`, the others its stale fill.
+
+        ``resets`` is the sensors' formatter's argument: here a reset row is a measured
+        one. Dict mode counts the steps since each row's measurement.
+        """
         if self.obs_flag:
             if self.fill.shows_last:
                 out = self._buf.copy()
@@ -137,10 +147,10 @@ class BatchObservationFormatter:
             out[self._flag_index] = flags if on == 1 else flags * on
             return out
         if self.dict_mode:
-            steps = np.zeros(self.num_envs, np.int64) if since is None else since
+            self.since = np.where(measured, 0, self.since + 1)
             return {
                 "observation": self.fill.fill_batch(self.last, measured),
                 "measured": measured.astype(np.int64),
-                "steps_since_measurement": np.minimum(steps, MAX_STALE_STEPS)[:, None],
+                "steps_since_measurement": np.minimum(self.since, MAX_STALE_STEPS)[:, None],
             }
         return self.fill.fill_batch(self.last, measured)

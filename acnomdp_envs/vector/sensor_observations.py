@@ -161,7 +161,7 @@ class BatchSensorObservationFormatter:
         self.since = np.where(fresh, 0, np.minimum(self.since + 1, MAX_STALE_STEPS))
         if self.plain is not None:  # one sensor of every feature: the plain layout
             self.plain.write(reading, fresh)
-            return self.plain.build(fresh, self.since)
+            return self.plain.build(fresh)
         full: BoolArray = read.copy()
         if self.per_entry:
             reveals_all = np.asarray(self.suite.feature_masks.all(axis=1), np.bool_)

@@ -31,6 +31,19 @@ object array of tuples instead (Gymnasium's stacking of the single envs' infos),
 
 **Unmeasured sub-envs copy nothing**: only measured rows are fetched from the base
 (``observe``) or copied from its observation batch.
+
+**Sensors** (``sensors=``) are the same steps with other parts: the codecs decode a
+choice ``0..m`` (:class:`~acnomdp_envs.vector.actions.BatchMeasureSensorCodec`,
+:class:`~acnomdp_envs.vector.actions.BatchMacroSensorCodec`), the accountant pays each
+row by its choice (:class:`~acnomdp_envs.vector.accounting.BatchSensorAccountant`) and
+the formatter shows each row's readings
+(:class:`~acnomdp_envs.vector.sensor_observations.BatchSensorObservationFormatter`).
+Without sensors a step's choice is its measured bit; with them
+``info["sensor"]`` names each row's sensor (``None``: no reading; absent at a NEXT_STEP
+reset and with one sensor of every feature) and ``info["base_info"]`` shows a row's base
+info only where its sensor is exact and reveals every feature (and at resets). One exact
+sensor of every feature that reveals the reward is the env without sensors at
+``cost = price``, bit for bit.
 """
 
 from __future__ import annotations
@@ -44,7 +57,12 @@ import numpy.typing as npt
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 
 from acnomdp_envs.accounting import EpisodeGroundTruth
-from acnomdp_envs.actions import MacroActionCodec, MeasureActionCodec
+from acnomdp_envs.actions import (
+    MacroActionCodec,
+    MacroSensorCodec,
+    MeasureActionCodec,
+    MeasureSensorCodec,
+)
 from acnomdp_envs.config import (
     ACNOMDPConfig,
     ACNOMDPSettings,
@@ -66,16 +84,23 @@ from acnomdp_envs.info import (
     REPEAT,
     REWARD_EXTRINSIC,
     REWARD_INTRINSIC,
+    SENSOR,
     STEP_REWARDS,
 )
 from acnomdp_envs.rules.measurement import MEASUREMENT_RULES
 from acnomdp_envs.rules.sensors import SensorSuite
-from acnomdp_envs.seeding import STICKY_BLOCK, fill_rng, sticky_rng, sub_env_seeds
+from acnomdp_envs.seeding import STICKY_BLOCK, fill_rng, sensor_rngs, sticky_rng, sub_env_seeds
 from acnomdp_envs.streams import StreamPool
-from acnomdp_envs.vector.accounting import BatchAccountant
-from acnomdp_envs.vector.actions import BatchMacroCodec, BatchMeasureCodec
+from acnomdp_envs.vector.accounting import BatchAccountant, BatchSensorAccountant
+from acnomdp_envs.vector.actions import (
+    BatchMacroCodec,
+    BatchMacroSensorCodec,
+    BatchMeasureCodec,
+    BatchMeasureSensorCodec,
+)
 from acnomdp_envs.vector.info import merge_rows, readonly, visible_rows
 from acnomdp_envs.vector.observations import BatchObservationFormatter
+from acnomdp_envs.vector.sensor_observations import BatchSensorObservationFormatter
 
 BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.float64]
@@ -92,10 +117,9 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         **kwargs: Every other :class:`~acnomdp_envs.config.ACNOMDPConfig` field
             (``cost_model``, ``reward_mode``, ``stale``, ``noise_std``, ``obs_flag``,
             ``obs_mode``, ``action_encoding``, ``max_repeat``, ``time_limit``,
-            ``sticky_actions``; ``sensors`` only as one exact sensor of every feature,
-            the env at ``cost = price``: any other sensors need
-            :class:`~acnomdp_envs.vector.SensorVectorWrapper`, which
-            :func:`~acnomdp_envs.vector.vector_layer` and ``make_vec`` pick).
+            ``sticky_actions``, ``sensors``: see the module's docstring;
+            :func:`~acnomdp_envs.vector.vector_layer` and ``make_vec`` name an env with
+            sensors :class:`~acnomdp_envs.vector.SensorVectorWrapper`).
 
     Sub-env ``i`` of ``reset(seed=s)`` draws its stale fills and its sticky-action draws
     from the generators a single env reset with ``s + i`` uses. The env-side truth is
@@ -153,9 +177,12 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         self._rule = MEASUREMENT_RULES[interface]()
         self._limit = cfg.time_limit or 0
         self._limit_last = np.int64(self._limit - 1)
-        # Whether a measured step pays an intrinsic reward (the penalty model's charge):
-        # the one payment a NEXT_STEP reset step must undo.
-        self._measuring_pays = self._accountant.rule.measured_intrinsic != 0.0
+        # A NEXT_STEP reset step is paid as a measured one (with sensors: read by sensor
+        # 1) and must pay nothing; its intrinsic reward is the one payment to undo (no
+        # sensors: the penalty model's charge only; sensors: always).
+        self._reset_pays = (
+            self._suite is not None or self._accountant.rule.measured_intrinsic != 0.0
+        )
         self._rngs = [np.random.default_rng() for _ in range(n)]
         # Sticky actions (p > 0 only): one uniform per sub-env and env step, from a
         # stream per sub-env equal to the single env's (seed + i, its own salt).
@@ -170,7 +197,6 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         self._copy_controls = self._codec.kind == "tuple"
         self._prev_done: BoolArray = np.zeros(n, np.bool_)
         self._any_reset = False
-        self._since = np.zeros(n, np.int64)
         self._no_rows = bytes(n)  # mask.tobytes() of an all-False mask: a cheap any()
         self._all = readonly(np.ones(n, np.bool_))
         self._ones = readonly(np.ones(n, np.int64))
@@ -181,38 +207,72 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         self.last_base_info: dict[str, Any] = {}
 
     def _build_parts(self, cfg: ACNOMDPConfig) -> None:
-        """Build the codec, the formatter and the accountant of ``cfg`` (no sensors, or
-        one exact sensor of every feature: exactly the env at ``cost = price``)."""
+        """Build the codec, the formatter and the accountant of ``cfg``: the plain ones
+        without sensors (and for one exact sensor of every feature: the env at
+        ``cost = price``), else the sensors' (choices ``0..m``)."""
         env, n = self.env, self.num_envs
-        if cfg.sensors is not None:
-            suite = SensorSuite(cfg.sensors, env.single_observation_space)
-            if not suite.plain:
-                raise ValueError(
-                    "ACNOMDPVectorWrapper takes no sensors= (but one exact sensor of every "
-                    "feature); wrap with acnomdp_envs.vector.SensorVectorWrapper, or call "
-                    "gym.make_vec(id, sensors=...), which picks it"
-                )
+        space = env.single_observation_space
+        suite = None if cfg.sensors is None else SensorSuite(cfg.sensors, space)
+        if suite is not None and suite.plain:
             cfg = dataclasses.replace(cfg, cost=suite.prices[0], sensors=None)
+            suite = None
+        #: The sensors (``None``: none; a step's choice is then its measured bit).
+        self._suite = suite
+        view = (space, cfg.stale, bool(cfg.obs_flag), cfg.obs_mode, cfg.noise_std)
+        one_step = self.interface == "measure"
         self._codec: Any
-        if self.interface == "measure":
-            self._codec = BatchMeasureCodec(
-                MeasureActionCodec(env.single_action_space, cfg.action_encoding), n
+        self._formatter: Any
+        self._accountant: BatchAccountant
+        #: Per choice ``0..m``: the name ``info["sensor"]`` shows (``None``: no such key).
+        self._names: npt.NDArray[Any] | None = None
+        #: Per choice ``0..m``: whether a reading shows the base info (``None``: all do).
+        self._shows_base_info: BoolArray | None = None
+        if suite is None:
+            self._codec = (
+                BatchMeasureCodec(
+                    MeasureActionCodec(env.single_action_space, cfg.action_encoding), n
+                )
+                if one_step
+                else BatchMacroCodec(
+                    MacroActionCodec(env.single_action_space, cfg.action_encoding, cfg.max_repeat),
+                    n,
+                )
             )
+            self._formatter = BatchObservationFormatter(*view, n)
+            self._accountant = BatchAccountant(
+                n, cfg.cost, cfg.cost_model, cfg.reward_mode, one_step=one_step
+            )
+            self._reset_choice: npt.NDArray[Any] = np.ones(n, np.bool_)
         else:
-            self._codec = BatchMacroCodec(
-                MacroActionCodec(env.single_action_space, cfg.action_encoding, cfg.max_repeat), n
+            self._codec = (
+                BatchMeasureSensorCodec(
+                    MeasureSensorCodec(env.single_action_space, cfg.action_encoding, suite.m), n
+                )
+                if one_step
+                else BatchMacroSensorCodec(
+                    MacroSensorCodec(
+                        env.single_action_space, cfg.action_encoding, cfg.max_repeat, suite.m
+                    ),
+                    n,
+                )
             )
-        self._formatter: Any = BatchObservationFormatter(
-            env.single_observation_space,
-            cfg.stale,
-            bool(cfg.obs_flag),
-            cfg.obs_mode,
-            cfg.noise_std,
-            n,
-        )
-        self._accountant: BatchAccountant = BatchAccountant(
-            n, cfg.cost, cfg.cost_model, cfg.reward_mode, one_step=self.interface == "measure"
-        )
+            self._formatter = BatchSensorObservationFormatter(view[0], suite, *view[1:], n)
+            self._accountant = BatchSensorAccountant(
+                n,
+                cfg.cost,
+                cfg.cost_model,
+                cfg.reward_mode,
+                suite.names,
+                suite.prices,
+                suite.reveals_reward,
+                one_step=one_step,
+            )
+            self._reset_choice = np.zeros(n, np.int64)
+            if not suite.full_single:
+                self._names = np.array([None, *suite.names], dtype=object)
+            self._shows_base_info = np.array([False, *suite.shows_base_info], np.bool_)
+        #: The keys a step in which no row decided drops (as SyncVectorEnv would).
+        self._decision_keys = (*PAID_KEYS, *((SENSOR,) if self._names is not None else ()))
 
     # ------------------------------------------------------------------ truth
     @property
@@ -246,7 +306,6 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         everything = np.ones(n, np.bool_)
         self._prev_done = np.zeros(n, np.bool_)
         self._any_reset = False
-        self._since = np.zeros(n, np.int64)
         self._needs_reset = False
         self.last_base_info = base_info
         self._cache(everything)
@@ -271,12 +330,14 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         self._formatter.set_rng(i, self._rngs[i])
         if self._sticky:
             self._sticky_pool.replace(i, sticky_rng(seed))
+        if self._suite is not None:
+            self._formatter.set_sensor_rngs(i, sensor_rngs(seed, self._suite.m))
 
     def _reset_observation(self, obs: npt.NDArray[Any]) -> Any:
         """The batch of a reset's observations (every row measured and exact)."""
         everything = np.ones(self.num_envs, np.bool_)
         self._formatter.write(obs, everything)
-        return self._formatter.build(everything, self._since)
+        return self._formatter.build(self._reset_choice, everything)
 
     # ------------------------------------------------------------------- step
     def _sticky_controls(self, control: npt.NDArray[Any], rows: BoolArray) -> npt.NDArray[Any]:
@@ -312,12 +373,13 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         self, actions: Any
     ) -> tuple[Any, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         # The hot path: kept flat on purpose (see tests/benchmarks/test_vector_speed.py).
-        measured: BoolArray
-        control, measured = self._codec.decode(actions)  # type: ignore[assignment]
+        # `choice`: each row's measured bit, or with sensors its choice 0..m.
+        control, choice = self._codec.decode(actions)
         any_reset = self._any_reset
-        if any_reset:
-            resets = self._prev_done
-            measured = measured | resets
+        resets = self._prev_done  # all False unless any_reset
+        if any_reset:  # a reset row is measured (sensors: read by sensor 1), and free
+            choice = choice | resets if choice.dtype == np.bool_ else np.where(resets, 1, choice)
+        measured: BoolArray = choice if choice.dtype == np.bool_ else choice > 0
         env = self.env
         formatter = self._formatter
         if self._sticky:
@@ -328,7 +390,7 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             control = np.array(control)
         if self._pausable:
             rew, terminated, truncated, base_info = env.step_active(control, None)  # type: ignore[attr-defined]
-            env.observe(measured, formatter.last)  # type: ignore[attr-defined]
+            env.observe(measured, formatter.true)  # type: ignore[attr-defined]
         else:
             obs, rew, terminated, truncated, base_info = env.step(control)
             formatter.write(np.asarray(obs), measured)
@@ -343,11 +405,11 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
                 truncated = truncated | hit
                 env.end_episodes(hit)  # type: ignore[attr-defined]
         done = terminated | truncated
-        paid, intrinsic, extrinsic = accountant.pay(r, measured, done, control)
+        paid, intrinsic, extrinsic = accountant.pay(r, choice, done, control)
         if any_reset:
             # A NEXT_STEP reset pays nothing: its reward is 0 and nothing is deferred past
-            # an episode's end, so only a measured step's intrinsic reward needs undoing.
-            if self._measuring_pays:
+            # an episode's end, so only its intrinsic reward needs undoing.
+            if self._reset_pays:
                 paid[resets] = 0.0
                 intrinsic[resets] = 0.0
             formatter.start_episodes(resets)
@@ -361,9 +423,6 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         accountant.truncated = truncated.copy()
         self._prev_done = done
         self._any_reset = done.tobytes() != self._no_rows
-        since = None
-        if formatter.dict_mode:
-            since = self._since = np.where(measured, 0, self._since + 1)
         self.last_base_info = base_info
         all_rows = self._all
         info: dict[str, Any] = {
@@ -382,19 +441,43 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             EPISODE_ENV_STEPS: accountant.env_steps.copy(),
             MASK[EPISODE_ENV_STEPS]: all_rows,
         }
+        if self._names is not None:
+            self._add_sensor(info, choice, stepped)
         if measured.tobytes() != self._no_rows:  # as SyncVectorEnv: a key no row has is absent
-            info[BASE_INFO] = visible_rows(base_info, measured) if base_info else {}
+            shown = self._base_info_rows(measured, choice, resets)
+            info[BASE_INFO] = visible_rows(base_info, shown) if base_info else {}
             info[MASK[BASE_INFO]] = measured.copy()
         if any_reset and stepped.tobytes() == self._no_rows:
-            _drop(info, PAID_KEYS)
+            _drop(info, self._decision_keys)
         if self._cache_frames:
             self._cache(measured)
-        return formatter.build(measured, since), paid, terminated, truncated, info
+        return formatter.build(choice, resets), paid, terminated, truncated, info
+
+    def _add_sensor(self, info: dict[str, Any], choice: npt.NDArray[Any], rows: BoolArray) -> None:
+        """Name each row's sensor (``rows``: the rows whose single env's info has the key)."""
+        assert self._names is not None
+        info[SENSOR] = self._names.take(np.where(rows, choice, 0))
+        info[MASK[SENSOR]] = rows.copy()
+
+    def _base_info_rows(
+        self, read: BoolArray, choice: npt.NDArray[Any], resets: BoolArray
+    ) -> BoolArray:
+        """The rows whose base info is shown: the ``read`` ones whose sensor shows it (no
+        sensors: every one), and the resets."""
+        if self._shows_base_info is None:
+            return read
+        shown: BoolArray = resets | (read & self._shows_base_info[choice])
+        return shown
 
     def _step_macro(
         self, actions: Any
     ) -> tuple[Any, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
-        control, k = self._codec.decode(actions)
+        # `sensor`: each row's sensor, reading the decision's last state (None: no sensors)
+        if self._suite is None:
+            control, k = self._codec.decode(actions)
+            sensor = None
+        else:
+            control, k, sensor = self._codec.decode(actions)
         env: Any = self.env
         accountant = self._accountant
         formatter = self._formatter
@@ -439,14 +522,15 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
                     env.end_episodes(hit)
             done = (terminated | truncated) & active
             measured = active & self._rule.measures_batch(k, j, done)
-            paid, intrinsic, extrinsic = accountant.pay(r, measured, done, applied, active)
+            choice = measured if sensor is None else np.where(measured, sensor, 0)
+            paid, intrinsic, extrinsic = accountant.pay(r, choice, done, applied, active)
             step_rewards[:, j] = paid
             total += paid
             intrinsic_sum += intrinsic
             extrinsic_sum += extrinsic
             taken += active
             seen = measured | resets if first_with_resets else measured
-            env.observe(seen, formatter.last)
+            env.observe(seen, formatter.true)
             if step_info:
                 base_info = merge_rows(base_info, step_info, seen)
             terminated_out |= terminated & active
@@ -457,17 +541,16 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
                 break
         accountant.end_decisions(taken, deciding)
         done_out = terminated_out | truncated_out
-        any_done = done_out.tobytes() != no_rows
         accountant.set_flags(terminated_out, truncated_out)
         if any_reset:
             formatter.start_episodes(resets)
             k = np.where(resets, 0, k)
         self._prev_done = done_out
-        self._any_reset = any_done
+        self._any_reset = done_out.tobytes() != no_rows
         self.last_base_info = base_info
         everything = np.ones(n, np.bool_)
         shown = readonly(deciding)
-        info = {
+        info: dict[str, Any] = {
             MEASURED: everything,
             MASK[MEASURED]: self._all,
             REWARD_INTRINSIC: intrinsic_sum,
@@ -482,18 +565,30 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
             MASK[EPISODE_DECISIONS]: self._all,
             EPISODE_ENV_STEPS: accountant.env_steps.copy(),
             MASK[EPISODE_ENV_STEPS]: self._all,
+        }
+        if self._names is not None:
+            assert sensor is not None
+            self._add_sensor(info, sensor, deciding)
+        visible = everything if sensor is None else self._base_info_rows(deciding, sensor, resets)
+        macro = {
             STEP_REWARDS: step_rewards,
             MASK[STEP_REWARDS]: shown,
             REPEAT: k,
             MASK[REPEAT]: shown,
-            BASE_INFO: visible_rows(base_info, everything) if base_info else {},
+        }
+        base = {
+            BASE_INFO: visible_rows(base_info, visible) if base_info else {},
             MASK[BASE_INFO]: self._all,
         }
+        # The key order of each layout as it always was: the sensors' is the single env's.
+        info.update(macro if sensor is None else base)
+        info.update(base if sensor is None else macro)
         if any_reset and deciding.tobytes() == no_rows:
-            _drop(info, (*PAID_KEYS, *MACRO_KEYS))
+            _drop(info, (*self._decision_keys, *MACRO_KEYS))
         if self._cache_frames:
             self._cache(everything)
-        return formatter.build(everything, None), total, terminated_out, truncated_out, info
+        shown_choice = everything if sensor is None else np.where(resets, 0, sensor)
+        return formatter.build(shown_choice, resets), total, terminated_out, truncated_out, info
 
     # ----------------------------------------------------------------- render
     def _cache(self, rows: BoolArray) -> None:
