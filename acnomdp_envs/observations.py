@@ -86,6 +86,11 @@ class ObservationFormatter:
         array([ 0.5, -0.5,  1. ], dtype=float32)
         >>> formatter.stale(steps_since_measurement=1)
         array([ 0.5, -0.5,  0. ], dtype=float32)
+        >>> formatter.read(np.array([0.25, 0.0], np.float32))  # a measured step
+        array([0.25, 0.  , 1.  ], dtype=float32)
+
+    :class:`~acnomdp_envs.sensor_observations.SensorObservationFormatter` builds on it
+    for sensors that reveal only some features or are more than one.
     """
 
     def __init__(
@@ -125,8 +130,9 @@ class ObservationFormatter:
         self.fill.set_rng(0, rng)
         self.fill.start_episode(0)
 
-    def fresh(self, obs: Any) -> Any:
-        """The observation of a measured state ``obs`` (flag on)."""
+    def read(self, obs: Any, choice: int = 1) -> Any:
+        """The observation of a state read by sensor ``choice`` (here the one sensor of
+        every feature: ``obs`` is its reading, shown whole, flag on)."""
         if self.obs_flag:
             buf = self._buf
             buf[self._base_index] = obs
@@ -143,6 +149,9 @@ class ObservationFormatter:
             return obs.copy()
         self._last = obs
         return obs
+
+    #: The reset's observation (free and measured): a reading of every feature.
+    fresh = read
 
     def stale(self, steps_since_measurement: int) -> Any:
         """The observation of an unmeasured step (flag off): it reveals nothing new."""

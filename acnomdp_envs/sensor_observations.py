@@ -32,10 +32,13 @@ import numpy as np
 from gymnasium import spaces
 
 from acnomdp_envs.config import ObsMode, StaleFill
-from acnomdp_envs.observations import MAX_STALE_STEPS, flag_on_value, flagged_space
+from acnomdp_envs.observations import (
+    MAX_STALE_STEPS,
+    ObservationFormatter,
+    flag_on_value,
+    flagged_space,
+)
 from acnomdp_envs.rules.sensors import SensorSuite
-from acnomdp_envs.rules.stale import STALE_FILLS
-from acnomdp_envs.rules.stale import StaleFill as StaleFillRule
 
 
 def sensor_dict_space(space: spaces.Space[Any], suite: SensorSuite) -> spaces.Dict:
@@ -60,8 +63,12 @@ def sensor_dict_space(space: spaces.Space[Any], suite: SensorSuite) -> spaces.Di
     )
 
 
-class SensorObservationFormatter:
+class SensorObservationFormatter(ObservationFormatter):
     """Builds the agent's observation from sensor readings and per-feature stale fills.
+
+    The :class:`~acnomdp_envs.observations.ObservationFormatter` (its stale fill, its
+    reset) with the sensors' layout: :meth:`fresh`, :meth:`read` and :meth:`stale` are
+    its own.
 
     Args:
         base_space: The base env's observation space.
@@ -79,7 +86,7 @@ class SensorObservationFormatter:
         >>> formatter.reset(np.random.default_rng(0))
         >>> formatter.fresh(np.array([0.5, -0.5], np.float32))  # the reset: every flag on
         array([ 0.5, -0.5,  1. ,  1. ], dtype=float32)
-        >>> formatter.read(2, np.array([0.25, 0.75], np.float32))  # only feature 0 is read
+        >>> formatter.read(np.array([0.25, 0.75], np.float32), 2)  # only feature 0 is read
         array([ 0.25, -0.5 ,  0.  ,  1.  ], dtype=float32)
         >>> formatter.stale(1)
         array([ 0.25, -0.5 ,  0.  ,  0.  ], dtype=float32)
@@ -94,12 +101,8 @@ class SensorObservationFormatter:
         obs_mode: ObsMode,
         noise_std: float = 0.1,
     ) -> None:
-        self.base_space = base_space
+        super().__init__(base_space, stale, obs_flag, obs_mode, noise_std)
         self.suite = suite
-        self.obs_mode = obs_mode
-        self.obs_flag = bool(obs_flag) and obs_mode == "array"
-        #: The fill rule (:mod:`acnomdp_envs.rules.stale`), one env's form.
-        self.fill: StaleFillRule = STALE_FILLS[stale](base_space, noise_std)
         #: Whether features are entries of a 1-D array (else the observation is one).
         self.per_entry = suite.n_features > 1
         self._last: Any = None  # the latest reading of every feature (a private copy)
@@ -107,29 +110,23 @@ class SensorObservationFormatter:
         self.by = np.zeros(suite.n_features, np.int64)
         self.steps_since = 0
         if self.obs_flag:
-            self.observation_space: spaces.Space[Any] = flagged_space(base_space, suite.m)
+            self.observation_space = flagged_space(base_space, suite.m)
             assert isinstance(base_space, spaces.Box)
             self._on = flag_on_value(base_space)
             self._vector = len(base_space.shape) == 1
         elif obs_mode == "dict":
             self.observation_space = sensor_dict_space(base_space, suite)
-        else:
-            self.observation_space = base_space
 
-    def reset(self, rng: np.random.Generator) -> None:
-        """Start an episode; ``rng`` drives the ``"random"`` and ``"noisy"`` fills."""
-        self.fill.set_rng(0, rng)
-        self.fill.start_episode(0)
-
-    def fresh(self, obs: Any) -> Any:
-        """The reset's observation: free, exact, every feature fresh."""
+    def fresh(self, obs: Any, choice: int = 1) -> Any:
+        """The reset's observation: free, exact, every feature fresh and every flag on
+        (``choice``, the plain formatter's argument, plays no part)."""
         self._last = copy.deepcopy(obs)
         self.ages[:] = 0
         self.by[:] = 0
         self.steps_since = 0
         return self._render(copy.deepcopy(obs), np.ones(self.suite.m, np.bool_), 0)
 
-    def read(self, choice: int, reading: Any) -> Any:
+    def read(self, reading: Any, choice: int = 1) -> Any:
         """The observation of a step read by sensor ``choice`` (1..m); ``reading`` is the
         sensor's reading of every feature (only the revealed ones are used)."""
         mask = self.suite.feature_masks[choice - 1]

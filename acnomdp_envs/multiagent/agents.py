@@ -29,9 +29,9 @@ from acnomdp_envs.config import (
     check_probability,
 )
 from acnomdp_envs.info import BASE_INFO, reset_info
+from acnomdp_envs.layer import build_layer
 from acnomdp_envs.multiagent.errors import UnknownAgentError
 from acnomdp_envs.seeding import agent_rng, sensor_rngs
-from acnomdp_envs.sensor_layer import SensorLayer, build_layer
 
 #: The macro interface's extra multi-agent info key: whether the agent must act now.
 NEEDS_ACTION = "needs_action"
@@ -237,7 +237,7 @@ class AgentSlot:
     def reset(self, seed: int | None, obs: Any, base_info: Any) -> tuple[Any, dict[str, Any]]:
         """Start an episode; return the measured, free reset observation and its info."""
         self.layer.reset(None if seed is None else agent_rng(seed, self.index), obs)
-        if seed is not None and isinstance(self.layer, SensorLayer):
+        if seed is not None and self.layer.suite is not None:
             self.layer.seed_sensors(sensor_rngs(seed, self.layer.suite.m, self.index))
         self.pending = self.pre_reward = 0.0
         self.stale = False

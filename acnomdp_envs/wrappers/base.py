@@ -19,8 +19,8 @@ from acnomdp_envs.config import (
     with_settings_signature,
 )
 from acnomdp_envs.info import BASE_INFO
+from acnomdp_envs.layer import build_layer
 from acnomdp_envs.seeding import fill_rng, sensor_rngs, sticky_rng
-from acnomdp_envs.sensor_layer import SensorLayer, build_layer
 
 StepResult = tuple[Any, float, bool, bool, dict[str, Any]]
 
@@ -100,7 +100,7 @@ class ACNOMDPWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructo
         layer = self._layer
         if seed is not None and self.config.sticky_actions > 0:
             layer.seed_sticky(sticky_rng(seed))
-        if seed is not None and isinstance(layer, SensorLayer):
+        if seed is not None and layer.suite is not None:
             layer.seed_sensors(sensor_rngs(seed, layer.suite.m))
         out, info = layer.reset(None if seed is None else fill_rng(seed), obs)
         layer.last_base_info = base_info
