@@ -110,6 +110,23 @@ class NoiseModel:
         """One env: a reading of ``true_obs`` (a new object), drawing from ``rng``."""
         raise NotImplementedError
 
+    def draw(self, rng: np.random.Generator, b: int, shape: tuple[int, ...]) -> npt.NDArray[Any]:
+        """``b`` consecutive draws of what :meth:`read` draws from ``rng`` for one
+        observation of ``shape``, stacked ``(b, ...)`` (``Exact``: nothing, ``(b, 0)``).
+
+        numpy's ``Generator`` fills a block element by element, so the rows equal ``b``
+        consecutive single draws: a batch may pre-draw a block per stream
+        (:class:`~acnomdp_envs.streams.StreamPool`).
+        """
+        return np.zeros((b, 0))
+
+    def apply_batch(
+        self, true_obs: npt.NDArray[Any], draws: npt.NDArray[Any], space: spaces.Space[Any]
+    ) -> npt.NDArray[Any]:
+        """A batch: the readings of the rows of ``true_obs``, row ``i`` from its draw
+        ``draws[i]`` (a row of :meth:`draw`); a new array."""
+        raise NotImplementedError
+
     def read_batch(
         self,
         true_obs: npt.NDArray[Any],
@@ -120,9 +137,12 @@ class NoiseModel:
 
         Row ``i`` equals ``read(true_obs[i], rngs[i], space)`` (a new array).
         """
-        rows = [self.read(obs, rng, space) for obs, rng in zip(true_obs, rngs, strict=True)]
-        result: npt.NDArray[Any] = np.stack(rows)
-        return result
+        obs = np.asarray(true_obs)
+        if len(obs) == 0:
+            empty: npt.NDArray[Any] = obs.copy()
+            return empty
+        draws = np.concatenate([self.draw(rng, 1, obs.shape[1:]) for rng in rngs])
+        return self.apply_batch(obs, draws, space)
 
     def likelihood(self, n: int) -> FloatArray:
         """Matrix form for a ``Discrete(n)`` observation: ``P[true, read]`` (rows sum to 1)."""
@@ -145,11 +165,8 @@ class Exact(NoiseModel):
     def read(self, true_obs: Any, rng: np.random.Generator, space: spaces.Space[Any]) -> Any:
         return true_obs.copy() if isinstance(true_obs, np.ndarray) else true_obs
 
-    def read_batch(
-        self,
-        true_obs: npt.NDArray[Any],
-        rngs: Sequence[np.random.Generator],
-        space: spaces.Space[Any],
+    def apply_batch(
+        self, true_obs: npt.NDArray[Any], draws: npt.NDArray[Any], space: spaces.Space[Any]
     ) -> npt.NDArray[Any]:
         result: npt.NDArray[Any] = np.array(true_obs, copy=True)
         return result
@@ -216,20 +233,14 @@ class Gaussian(NoiseModel):
         noise = rng.normal(0.0, 1.0, obs.shape) * self._scale()
         return noisy_fill(obs, noise, space)
 
-    def read_batch(
-        self,
-        true_obs: npt.NDArray[Any],
-        rngs: Sequence[np.random.Generator],
-        space: spaces.Space[Any],
+    def draw(self, rng: np.random.Generator, b: int, shape: tuple[int, ...]) -> npt.NDArray[Any]:
+        return rng.normal(0.0, 1.0, (b, *shape))
+
+    def apply_batch(
+        self, true_obs: npt.NDArray[Any], draws: npt.NDArray[Any], space: spaces.Space[Any]
     ) -> npt.NDArray[Any]:
-        # Each row's draw from its own stream (what `read` draws), one fill for the batch.
         assert isinstance(space, spaces.Box)
-        obs = np.asarray(true_obs)
-        if len(obs) == 0:
-            empty: npt.NDArray[Any] = obs.copy()
-            return empty
-        draws = np.stack([rng.normal(0.0, 1.0, obs.shape[1:]) for rng in rngs])
-        return noisy_fill(obs, draws * self._scale(), space)
+        return noisy_fill(np.asarray(true_obs), draws * self._scale(), space)
 
 
 @dataclass(frozen=True)
@@ -316,13 +327,13 @@ class Confusion(NoiseModel):
         start = int(space.start)
         return np.int64(start + int(self._pick(int(true_obs) - start, rng.random())))
 
-    def read_batch(
-        self,
-        true_obs: npt.NDArray[Any],
-        rngs: Sequence[np.random.Generator],
-        space: spaces.Space[Any],
+    def draw(self, rng: np.random.Generator, b: int, shape: tuple[int, ...]) -> npt.NDArray[Any]:
+        return rng.random(b)
+
+    def apply_batch(
+        self, true_obs: npt.NDArray[Any], draws: npt.NDArray[Any], space: spaces.Space[Any]
     ) -> npt.NDArray[Any]:
-        u = np.array([rng.random() for rng in rngs], np.float64)
+        u = np.asarray(draws, np.float64)
         if isinstance(space, spaces.Box):
             picked = self._pick(np.argmax(true_obs, axis=1), u)
             out: npt.NDArray[Any] = np.zeros(true_obs.shape, space.dtype)

@@ -26,8 +26,8 @@ from acnomdp_envs.accounting import (
     SensorAccountant,
     SensorGroundTruth,
 )
-from acnomdp_envs.config import CostModel, RewardMode, check_choice
-from acnomdp_envs.rules.payment import COST_MODELS, REWARD_MODES, PaymentRule
+from acnomdp_envs.config import CostModel, RewardMode
+from acnomdp_envs.rules.payment import PaymentRule
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -73,15 +73,14 @@ class BatchAccountant:
         reward_mode: RewardMode,
         one_step: bool = True,
     ) -> None:
-        check_choice("cost_model", cost_model, tuple(COST_MODELS))
-        check_choice("reward_mode", reward_mode, tuple(REWARD_MODES))
+        #: The core accountant an episode is replayed through (it checks the settings;
+        #: its table is :attr:`rule`).
+        self.core = RewardAccountant(cost, cost_model, reward_mode, one_step)
         self.num_envs = int(num_envs)
-        self.cost = float(cost)
+        self.cost = self.core.cost
         self.cost_model: CostModel = cost_model
         self.reward_mode: RewardMode = reward_mode
         self.one_step = one_step
-        #: The core accountant an episode is replayed through (its table: :attr:`rule`).
-        self.core = RewardAccountant(self.cost, cost_model, reward_mode, one_step)
         #: The payment table this accountant applies, in its batched form.
         self.rule: PaymentRule = self.core.rule
         n = self.num_envs

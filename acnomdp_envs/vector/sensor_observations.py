@@ -22,6 +22,8 @@ read by a sensor that reveals only some features. With one sensor of every featu
 
 from __future__ import annotations
 
+import math
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -31,9 +33,10 @@ from gymnasium.vector.utils import batch_space
 
 from acnomdp_envs.config import ObsMode, StaleFill
 from acnomdp_envs.observations import MAX_STALE_STEPS, flag_on_value
-from acnomdp_envs.rules.sensors import SensorSuite
+from acnomdp_envs.rules.sensors import Exact, SensorSuite
 from acnomdp_envs.rules.stale import STALE_FILLS
 from acnomdp_envs.sensor_observations import SensorObservationFormatter
+from acnomdp_envs.streams import StreamPool
 from acnomdp_envs.vector.observations import BatchObservationFormatter
 
 BoolArray = npt.NDArray[np.bool_]
@@ -108,8 +111,18 @@ class BatchSensorObservationFormatter:
         self.ages: IntArray = np.zeros((n, f), np.int64)
         self.by: IntArray = np.zeros((n, f), np.int64)
         self.since: IntArray = np.zeros(n, np.int64)
-        #: Per sub-env, the noise streams of its sensors (a seeded reset replaces them).
-        self.sensor_rngs = [[np.random.default_rng() for _ in range(suite.m)] for _ in range(n)]
+        # Per sensor that draws noise: its sub-envs' streams, pre-drawn in blocks (a
+        # seeded reset replaces them); an exact sensor's reading is the true row.
+        item = math.prod(shape)
+        block = max(1, min(64, 4096 // max(1, item)))  # images: a draw or so at a time
+        self._pools: list[StreamPool | None] = []
+        for sensor in suite.sensors:
+            if isinstance(sensor.noise, Exact):
+                self._pools.append(None)
+                continue
+            pool = StreamPool(partial(sensor.noise.draw, shape=shape), block=block)
+            pool.reset([np.random.default_rng() for _ in range(n)])
+            self._pools.append(pool)
         #: The fill rule, its batched form (the plain formatter's, without the layout).
         self.fill = (
             self.plain.fill
@@ -117,6 +130,8 @@ class BatchSensorObservationFormatter:
             else STALE_FILLS[stale](base_space, noise_std, num_envs=n)
         )
         self._row_shape = (n,) + (1,) * len(shape)
+        #: Per sensor, whether it reveals every feature.
+        self._reveals_all: BoolArray = np.asarray(suite.feature_masks.all(axis=1), np.bool_)
         if self.obs_flag and self.layout:
             assert isinstance(base_space, spaces.Box)
             self._on = flag_on_value(base_space)
@@ -129,7 +144,9 @@ class BatchSensorObservationFormatter:
 
     def set_sensor_rngs(self, i: int, rngs: list[np.random.Generator]) -> None:
         """Sub-env ``i`` draws sensor ``s``'s noise from ``rngs[s - 1]`` from now on."""
-        self.sensor_rngs[i] = list(rngs)
+        for pool, rng in zip(self._pools, rngs, strict=True):
+            if pool is not None:
+                pool.replace(i, rng)
 
     def write(self, obs: npt.NDArray[Any], rows: BoolArray) -> None:
         """Copy the rows ``rows`` of the base batch ``obs`` into :attr:`true`."""
@@ -144,11 +161,15 @@ class BatchSensorObservationFormatter:
     def readings(self, choice: IntArray, rows: BoolArray) -> npt.NDArray[Any]:
         """:attr:`true` with the rows ``rows`` replaced by their sensor ``choice``'s reading."""
         out = self.true.copy()
-        for s in range(1, self.suite.m + 1):
-            idx = np.flatnonzero(rows & (choice == s))
+        for s, pool in enumerate(self._pools, start=1):
+            if pool is None:
+                continue  # exact: the true rows
+            read = rows & (choice == s)
+            idx = np.flatnonzero(read)
             if len(idx):
-                rngs = [self.sensor_rngs[i][s - 1] for i in idx.tolist()]
-                out[idx] = self.suite.read_batch(s, self.true[idx], rngs)
+                draws = pool.take_distinct(idx, read)
+                noise = self.suite.sensors[s - 1].noise
+                out[idx] = noise.apply_batch(self.true[idx], draws, self.base_space)
         result: npt.NDArray[Any] = out
         return result
 
@@ -164,8 +185,7 @@ class BatchSensorObservationFormatter:
             return self.plain.build(fresh)
         full: BoolArray = read.copy()
         if self.per_entry:
-            reveals_all = np.asarray(self.suite.feature_masks.all(axis=1), np.bool_)
-            full &= reveals_all[np.maximum(choice, 1) - 1]
+            full &= self._reveals_all[np.maximum(choice, 1) - 1]
         no_fill = resets | full
         shown = self.fill.fill_batch(self.last, no_fill)
         ages = np.minimum(self.ages + 1, MAX_STALE_STEPS)
@@ -176,8 +196,8 @@ class BatchSensorObservationFormatter:
             mask = self.suite.feature_masks[s - 1]
             if self.per_entry:
                 cells = rows[:, None] & mask[None, :]
-                shown = np.where(cells, reading, shown).astype(reading.dtype)
-                self.last = np.where(cells, reading, self.last).astype(reading.dtype)
+                shown = np.where(cells, reading, shown).astype(reading.dtype, copy=False)
+                self.last = np.where(cells, reading, self.last).astype(reading.dtype, copy=False)
                 ages[cells] = 0
                 self.by[cells] = s
             else:
@@ -185,14 +205,17 @@ class BatchSensorObservationFormatter:
                 self.last[rows] = reading[rows]
                 ages[rows] = 0
                 self.by[rows] = s
-        shown[resets] = self.true[resets]
-        self.last[resets] = self.true[resets]
-        ages[resets] = 0
-        self.by[resets] = 0
+        any_reset = resets.any()
+        if any_reset:
+            shown[resets] = self.true[resets]
+            self.last[resets] = self.true[resets]
+            ages[resets] = 0
+            self.by[resets] = 0
         self.ages = ages
         flags = np.zeros((self.num_envs, self.suite.m), np.bool_)
         flags[read, choice[read] - 1] = True
-        flags[resets] = True
+        if any_reset:
+            flags[resets] = True
         if self.obs_flag:
             values = flags.astype(shown.dtype) * np.asarray(self._on, shown.dtype)
             if self._flag_axis == 2:  # images: m columns per sensor flag
