@@ -389,28 +389,20 @@ class PaymentRule:
     def pay_batch(
         self,
         r_ext: FloatArray,
-        measured: npt.NDArray[Any],
+        measured: BoolArray,
         done: BoolArray,
         held: FloatArray,
         active: BoolArray | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """One env step of every sub-env: ``(intrinsic, extrinsic, held afterwards)``.
+        """One env step of every sub-env by its measured bit: ``(intrinsic, extrinsic,
+        held afterwards)``, :meth:`pay` row by row.
 
-        :meth:`pay` row by row: ``measured`` holds each row's measured bit (booleans)
-        or, with sensors, its choice ``0..m`` (integers). Rows not ``active`` take no
-        step: their ``r_ext`` must be 0 and ``measured``/``done`` False (0), so they pay
-        0 and keep what they hold. (A batch keeps no withheld total: the ground truth
-        replays its log through :meth:`pay`.)
+        Rows not ``active`` take no step: their ``r_ext`` must be 0 and
+        ``measured``/``done`` False, so they pay 0 and keep what they hold. (A batch keeps
+        no withheld total: the ground truth replays its log through :meth:`pay`.)
         """
-        if measured.dtype == np.bool_:
-            intrinsic = self.cost_model.intrinsic_batch(measured, active)
-            reveals: BoolArray = measured
-        else:
-            intrinsic = self._intrinsic_table[measured]
-            if active is not None:
-                intrinsic = np.where(active, intrinsic, 0.0)
-            reveals = self._reveals_table[measured]
-        extrinsic, held_after = self._extrinsic_batch(r_ext, reveals, done, held)
+        intrinsic = self.cost_model.intrinsic_batch(measured, active)
+        extrinsic, held_after = self._extrinsic_batch(r_ext, measured, done, held)
         return intrinsic, extrinsic, held_after
 
     def pay_choice_batch(
@@ -421,8 +413,16 @@ class PaymentRule:
         held: FloatArray,
         active: BoolArray | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """With sensors, one env step of every sub-env by its choice: :meth:`pay_batch`."""
-        return self.pay_batch(r_ext, choice, done, held, active)
+        """With sensors, one env step of every sub-env by its choice ``0..m``: the same
+        table as :meth:`pay_batch` (rows not ``active`` must have choice 0), through the
+        choice tables (:attr:`choice_intrinsic`, :attr:`choice_reveals`)."""
+        intrinsic: FloatArray = self._intrinsic_table[choice]
+        if active is not None:
+            intrinsic = np.where(active, intrinsic, 0.0)
+        extrinsic, held_after = self._extrinsic_batch(
+            r_ext, self._reveals_table[choice], done, held
+        )
+        return intrinsic, extrinsic, held_after
 
     def _extrinsic_batch(
         self, r_ext: FloatArray, measured: BoolArray, done: BoolArray, held: FloatArray

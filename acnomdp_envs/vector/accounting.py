@@ -15,6 +15,7 @@ stays bounded by the longest live episode, not by the run.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -83,6 +84,11 @@ class BatchAccountant:
         self.one_step = one_step
         #: The payment table this accountant applies, in its batched form.
         self.rule: PaymentRule = self.core.rule
+        #: Whether a step is paid by its measured bit (else by a sensor's choice ``0..m``)
+        #: and the rule's batched form that pays it.
+        self._bits = True
+        self._pay_rule: Callable[..., tuple[FloatArray, FloatArray, FloatArray]]
+        self._pay_rule = self.rule.pay_batch
         n = self.num_envs
         self.deferred: FloatArray = np.zeros(n)
         # One int64 array for every per-episode count, so a reset zeroes them in one
@@ -143,8 +149,8 @@ class BatchAccountant:
         else:
             self.env_steps += active
             r = np.where(active, r, 0.0)
-        self.measurements += measured if measured.dtype == np.bool_ else measured > 0
-        intrinsic, extrinsic, self.deferred = self.rule.pay_batch(
+        self.measurements += measured if self._bits else measured > 0
+        intrinsic, extrinsic, self.deferred = self._pay_rule(
             r, measured, done, self.deferred, active
         )
         self._log_measured.append(measured.copy())
@@ -304,6 +310,8 @@ class BatchSensorAccountant(BatchAccountant):
             self.cost, cost_model, reward_mode, names, prices, reveals_reward, one_step
         )
         self.rule = self.core.rule
+        self._bits = False
+        self._pay_rule = self.rule.pay_choice_batch
 
     def pay_choice(
         self,

@@ -377,9 +377,10 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         control, choice = self._codec.decode(actions)
         any_reset = self._any_reset
         resets = self._prev_done  # all False unless any_reset
+        bits = self._suite is None
         if any_reset:  # a reset row is measured (sensors: read by sensor 1), and free
-            choice = choice | resets if choice.dtype == np.bool_ else np.where(resets, 1, choice)
-        measured: BoolArray = choice if choice.dtype == np.bool_ else choice > 0
+            choice = choice | resets if bits else np.where(resets, 1, choice)
+        measured: BoolArray = choice if bits else choice > 0
         env = self.env
         formatter = self._formatter
         if self._sticky:
@@ -444,7 +445,9 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
         if self._names is not None:
             self._add_sensor(info, choice, stepped)
         if measured.tobytes() != self._no_rows:  # as SyncVectorEnv: a key no row has is absent
-            shown = self._base_info_rows(measured, choice, resets)
+            shown = measured
+            if self._shows_base_info is not None:  # sensors: only where the reading shows it
+                shown = self._base_info_rows(measured, choice, resets)
             info[BASE_INFO] = visible_rows(base_info, shown) if base_info else {}
             info[MASK[BASE_INFO]] = measured.copy()
         if any_reset and stepped.tobytes() == self._no_rows:
@@ -462,10 +465,9 @@ class ACNOMDPVectorWrapper(VectorWrapper):  # type: ignore[type-arg]
     def _base_info_rows(
         self, read: BoolArray, choice: npt.NDArray[Any], resets: BoolArray
     ) -> BoolArray:
-        """The rows whose base info is shown: the ``read`` ones whose sensor shows it (no
-        sensors: every one), and the resets."""
-        if self._shows_base_info is None:
-            return read
+        """With sensors, the rows whose base info is shown: the ``read`` ones whose
+        sensor shows it, and the resets."""
+        assert self._shows_base_info is not None
         shown: BoolArray = resets | (read & self._shows_base_info[choice])
         return shown
 
