@@ -42,7 +42,6 @@ EXTRA_MODULES = (
     "acnomdp_envs.rules.stale",
     "acnomdp_envs.rules.measurement",
     "acnomdp_envs.rules.sensors",
-    "acnomdp_envs.sensor_layer",
     "acnomdp_envs.layer",
     "acnomdp_envs.demo",
 )
