@@ -341,6 +341,28 @@ def test_batched_vector_sensors_equal_single_envs(interface: str, kwargs: dict[s
     assert isinstance(ground_truths(envs)[0], SensorGroundTruth)
 
 
+def test_batched_noise_blocks_refill_as_the_single_envs_draw() -> None:
+    """Every step reads the noisy sensor, so each sub-env's pre-drawn block of noise
+    (64 draws) runs out and refills several times: the rows stay the single envs'."""
+    kwargs: dict[str, Any] = {"sensors": CARTPOLE_SENSORS, "time_limit": 500}
+    envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=2, **kwargs)
+    singles = [gym.make("ACNOMDP-CartPole-v0", **kwargs) for _ in range(2)]
+    envs.reset(seed=5)
+    for i, single in enumerate(singles):
+        single.reset(seed=5 + i)
+    ended = [False, False]
+    for t in range(200):
+        actions = np.array([(t + i) % 2 + 2 * 2 for i in range(2)])  # read with "pos"
+        obs, reward, terminated, truncated, _ = envs.step(actions)
+        for i, single in enumerate(singles):
+            if ended[i]:
+                want_obs, want_reward = single.reset()[0], 0.0
+            else:
+                want_obs, want_reward, *_ = single.step(int(actions[i]))
+            assert np.array_equal(obs[i], want_obs) and reward[i] == want_reward, (t, i)
+        ended = list(terminated | truncated)
+
+
 @property_settings(10)
 @given(
     interface=st.sampled_from(INTERFACES),

@@ -96,10 +96,10 @@ def test_cartpole_vector_with_sensors_vs_raw(benchmark: Any) -> None:
     """make_vec ACNOMDP-CartPole-v0 with two sensors (cartpole-sensors': exact, and a cheap
     Gaussian one of the velocities), 64 envs, measure, over raw CartPoleVectorEnv (64).
 
-    No target: the batched sensor layer draws every read row's noise from its own stream
-    and builds the observation per sensor (0.25 of raw measured when it was written,
-    against 0.99 for the layer without sensors). The floor catches a regression of more
-    than 2.5x from that.
+    No target: the batched sensor layer builds the observation per sensor and draws each
+    noisy reading from its sensor's stream, pre-drawn in blocks (0.34 of raw, from 0.25
+    before the blocks, against 0.96 for the layer without sensors; medians of 72 rounds
+    on a loaded 2-core machine). The floor catches a regression of more than 3x.
     """
     from acnomdp_envs.rules.sensors import Gaussian, Sensor
 
