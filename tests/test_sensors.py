@@ -341,6 +341,28 @@ def test_batched_vector_sensors_equal_single_envs(interface: str, kwargs: dict[s
     assert isinstance(ground_truths(envs)[0], SensorGroundTruth)
 
 
+def test_batched_noise_blocks_refill_as_the_single_envs_draw() -> None:
+    """Every step reads the noisy sensor, so each sub-env's pre-drawn block of noise
+    (64 draws) runs out and refills several times: the rows stay the single envs'."""
+    kwargs: dict[str, Any] = {"sensors": CARTPOLE_SENSORS, "time_limit": 500}
+    envs = gym.make_vec("ACNOMDP-CartPole-v0", num_envs=2, **kwargs)
+    singles = [gym.make("ACNOMDP-CartPole-v0", **kwargs) for _ in range(2)]
+    envs.reset(seed=5)
+    for i, single in enumerate(singles):
+        single.reset(seed=5 + i)
+    ended = [False, False]
+    for t in range(200):
+        actions = np.array([(t + i) % 2 + 2 * 2 for i in range(2)])  # read with "pos"
+        obs, reward, terminated, truncated, _ = envs.step(actions)
+        for i, single in enumerate(singles):
+            if ended[i]:
+                want_obs, want_reward = single.reset()[0], 0.0
+            else:
+                want_obs, want_reward, *_ = single.step(int(actions[i]))
+            assert np.array_equal(obs[i], want_obs) and reward[i] == want_reward, (t, i)
+        ended = list(terminated | truncated)
+
+
 @property_settings(10)
 @given(
     interface=st.sampled_from(INTERFACES),
@@ -397,9 +419,17 @@ def test_make_vec_one_exact_sensor_is_the_plain_batched_layer_at_its_price() -> 
     assert ground_truths(plain) == ground_truths(sensed)
 
 
-def test_vector_layers_name_the_wrapper_that_takes_the_sensors() -> None:
-    with pytest.raises(ValueError, match="SensorVectorWrapper"):
-        ACNOMDPVectorWrapper(CartPoleBatchVectorEnv(2, None), 1.0, sensors=CARTPOLE_SENSORS)
+def test_the_one_vector_layer_takes_sensors_under_either_name() -> None:
+    """ACNOMDPVectorWrapper's steps are the sensors' steps: SensorVectorWrapper is the
+    same layer under the name vector_layer gives it, which insists on sensors."""
+    plain_named = ACNOMDPVectorWrapper(
+        CartPoleBatchVectorEnv(2, None), 1.0, sensors=CARTPOLE_SENSORS
+    )
+    named = SensorVectorWrapper(CartPoleBatchVectorEnv(2, None), 1.0, sensors=CARTPOLE_SENSORS)
+    assert plain_named.single_action_space == named.single_action_space == spaces.Discrete(8)
+    assert_same(plain_named.reset(seed=1), named.reset(seed=1))
+    actions = np.array([1 + 2 * 2, 2 * 3])
+    assert_same(plain_named.step(actions), named.step(actions))
     with pytest.raises(ValueError, match="ACNOMDPVectorWrapper"):
         SensorVectorWrapper(CartPoleBatchVectorEnv(2, None), 1.0, sensors=[Sensor("x", 0.5)])
     with pytest.raises(ValueError, match="needs sensors"):
