@@ -106,11 +106,16 @@ def published_methods() -> dict[str, list]:  # type: ignore[type-arg]
 @pytest.mark.parametrize("track", [t for t in TRACKS if t.references], ids=lambda t: t.name)
 def test_upper_reference_bounds_every_published_method(track, published_methods) -> None:  # type: ignore[no-untyped-def]
     """No published method is above 1 beyond noise: its normalized mean's 95% interval
-    reaches below the normalized top of the upper reference's 95% interval."""
+    reaches below the normalized top of the upper reference's 95% interval. A method of
+    one run has no spread over runs, so its episodes' interval is its noise (an exact
+    optimum can be beaten by a finite sample's luck)."""
     top = track.normalize(float(track.references["upper"]["ci"][1]))
     for method in published_methods[track.name]:
         assert method.normalized is not None
-        assert method.normalized.low <= top, (method.method, str(method.normalized), top)
+        low = method.normalized.low
+        if len(method.runs) == 1:
+            low = track.normalize(method.runs[0].stats["costed_return"]["mean"].low)
+        assert low <= top, (method.method, str(method.normalized), low, top)
 
 
 def test_tracks_page_holds_the_table_the_data_gives(published_methods) -> None:  # type: ignore[no-untyped-def]
