@@ -16,6 +16,11 @@ plays, on the measure interface:
   so it is paid as an agent that never measures (the upper reference).
 * The no-training agents of ``baselines.reference_agents`` (random control):
   ``random``, ``always``, ``never``, ``every-2/3/5`` (the best one: the lower reference).
+* With ``--trained`` (LunarLander; needs torch): the published runs of
+  ``lunarlander-wind-defer`` (:data:`TRAINED_TRACK`) as stand-ins for agents trained on a
+  candidate setting (:func:`trained_agent_names`): a run's control on the belief with
+  fixed schedules, on the true state (clairvoyants), and the runs' own play. The
+  successor table (:func:`successor_table`) scores each candidate on its own scale.
 
 Each (task, setting, agent) plays ``--episodes`` episodes reset with seeds 20000 + i
 (disjoint from the leaderboard's and the baselines' seeds); per episode it records the
@@ -29,6 +34,8 @@ run resumes. ``--report`` prints the tables (means with percentile-bootstrap 95%
 Usage::
 
     nice -n 19 python scripts/probe_tracks.py                # all probes (~10 min, 2 cores)
+    nice -n 15 python scripts/probe_tracks.py --tasks LunarLander --trained --episodes 200 \
+        --settings LunarLander/defer-wind10-c0.5           # a successor candidate
     python scripts/probe_tracks.py --report --write-docs docs/track_probes.json
 """
 
@@ -69,6 +76,8 @@ BOOTSTRAP_REPS = 2000
 LIGHT_WIND = {"enable_wind": True, "wind_power": 5.0, "turbulence_power": 0.5}
 WIND = {"enable_wind": True, "wind_power": 10.0, "turbulence_power": 1.0}
 STRONG_WIND = {"enable_wind": True, "wind_power": 15.0, "turbulence_power": 1.5}
+#: The costs probed for a successor of ``lunarlander-wind-defer`` (c = 0.1 there).
+SUCCESSOR_COSTS = (0.3, 0.5)
 
 
 # ---------------------------------------------------------------------------
@@ -127,6 +136,21 @@ SETTINGS: tuple[Setting, ...] = (
         "defer-wind10-sticky0.1",
         {"reward_mode": "defer", "base_kwargs": WIND, "sticky_actions": 0.1},
     ),
+    # Successors of lunarlander-wind-defer (issue #25): a dearer measurement at wind 10,
+    # and the stronger wind at a dearer measurement (defer-wind15 is its c = 0.1).
+    *(
+        Setting(
+            "LunarLander",
+            f"defer-wind10-c{c:g}",
+            {"cost": c, "reward_mode": "defer", "base_kwargs": WIND},
+        )
+        for c in SUCCESSOR_COSTS
+    ),
+    Setting(
+        "LunarLander",
+        "defer-wind15-c0.3",
+        {"cost": 0.3, "reward_mode": "defer", "base_kwargs": STRONG_WIND},
+    ),
     # Pong: the paper's setting and the one with the extrinsic reward deferred (no MPC:
     # the tracking controller has no model, only the clairvoyant and the references).
     Setting("Pong", "paper", {}),
@@ -150,6 +174,13 @@ PROPOSED: tuple[tuple[str, str, str], ...] = (
         "turbulence (power 1), whose phases are drawn at every reset.",
     ),
 )
+
+#: Tracks chosen from these probes whose references come from ``scripts/track_anchors.py``
+#: (trained clairvoyants on fresh seeds), not from ``--write-references``: the setting
+#: each was chosen from (its env is the track's, ``tests/test_scripts.py``).
+SUCCESSOR_SETTINGS: dict[str, str] = {
+    "lunarlander-wind-defer-v2": "LunarLander/defer-wind10-c0.5",
+}
 
 #: The setting whose probes give each track file's ``references`` (``--write-references``).
 REFERENCE_SETTINGS: dict[str, str] = {
@@ -405,22 +436,153 @@ def play_reference(env: Any, agent: Any, seed: int) -> None:
         done = terminated or truncated
 
 
-def agent_names(task: str) -> list[str]:
-    """The agents probed on ``task``: the MPC schedules where its controller has a model."""
+# ---------------------------------------------------------------------------
+# Trained players (--trained): published runs' controls on a candidate setting
+# ---------------------------------------------------------------------------
+#: Per task, the track whose published trained runs play the task's settings
+#: (``--trained``): the stand-in for an agent trained on a candidate setting.
+TRAINED_TRACK = {"LunarLander": "lunarlander-wind-defer"}
+#: The run whose control plays the measuring schedules and the clairvoyants: the best
+#: clairvoyant candidate of ``lunarlander-wind-defer`` (docs/TRACKS.md).
+TRAINED_CONTROL = "dmsoa-seed1"
+#: The runs played as themselves (their own interface and measuring): the method.
+TRAINED_OWN = ("dmsoa-seed0", "dmsoa-seed1", "dmsoa-seed2")
+#: The fixed schedules of the trained control (and of the heuristic, in the successor
+#: table): every 10th step lands no episode at wind 10 (the LunarLander table).
+SUCCESSOR_SCHEDULES = (1, 2, 3, 5)
+
+
+def trained_agent_names(task: str) -> list[str]:
+    """The trained players of ``task`` (none where no track's runs play it).
+
+    ``<run>-every-k`` / ``<run>-never``: the run's control on the belief (the lean
+    controller's model between measurements), measuring every k-th decision;
+    ``clairvoyant-<run>`` (a decision every env step) and ``clairvoyant-macro-<run>``
+    (its own repeat counts): on the true state, never measuring; ``own-<run>``: the run
+    itself on its own interface, measuring as it learned to.
+
+    Example:
+        >>> trained_agent_names("LunarLander")[:2]
+        ['dmsoa-seed1-every-1', 'dmsoa-seed1-every-2']
+        >>> trained_agent_names("CartPole")
+        []
+    """
+    if task not in TRAINED_TRACK:
+        return []
+    run = TRAINED_CONTROL
+    schedules = [f"{run}-every-{k}" for k in SUCCESSOR_SCHEDULES] + [f"{run}-never"]
+    return [
+        *schedules,
+        f"clairvoyant-{run}",
+        f"clairvoyant-macro-{run}",
+        *(f"own-{r}" for r in TRAINED_OWN),
+    ]
+
+
+def _clairvoyant_reference() -> Any:
+    """``scripts/clairvoyant_reference.py`` (loads the published runs; imports torch)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import clairvoyant_reference
+
+    return clairvoyant_reference
+
+
+def load_trained(task: str, run: str) -> tuple[dict[str, Any], Any]:
+    """The reference entry of published run ``run`` of :data:`TRAINED_TRACK` and its
+    agent, loaded with its weights (one torch thread: the machine is shared)."""
+    import torch
+
+    from leaderboard.tracks import load_track
+
+    torch.set_num_threads(1)
+    cr = _clairvoyant_reference()
+    track = load_track(TRAINED_TRACK[task])
+    entries = {e["entry"]: e for e in cr.trained_runs(track.name)}
+    if run not in entries:
+        raise ValueError(f"run must be one of {sorted(entries)} of {track.name}; got {run!r}")
+    entry = entries[run]
+    return entry, cr.load_agent(entry, dict(track.env_kwargs), track.env_id)
+
+
+class TrainedController(LunarLanderController):
+    """A published run's control (of its greedy action) on a state; between measurements
+    the lean controller's :class:`LanderModel` predicts the state, as for the heuristic.
+
+    Example:
+        >>> ctrl = TrainedController(*load_trained("LunarLander", "dmsoa-seed1"))
+        >>> ctrl.control(np.zeros(8)) in range(ctrl.n_controls)
+        True
+    """
+
+    def __init__(self, entry: dict[str, Any], agent: Any) -> None:
+        super().__init__()
+        self.entry, self.agent = entry, agent
+
+    def control(self, state: np.ndarray) -> int:
+        x = np.asarray(state, dtype=np.float32)
+        obs = x if self.entry["interface"] == "macro" else np.append(x, np.float32(1.0))
+        self.agent.reset()  # each decision on its own state (vector inputs: no memory)
+        return int(self.agent.act(obs)) % self.n_controls
+
+
+def play_own(env: Any, agent: Any, seed: int) -> None:
+    """The run itself on its own interface and observations, measuring as it chooses."""
+    obs, _ = env.reset(seed=seed)
+    agent.reset(seed)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(int(agent.act(obs)))
+        done = terminated or truncated
+
+
+def trained_player(setting: Setting, name: str) -> tuple[Any, Callable[[int], None]]:
+    """The env and the one-episode function of trained player ``name`` on ``setting``."""
+    prefix = next(
+        p for p in ("clairvoyant-macro-", "clairvoyant-", "own-", "") if name.startswith(p)
+    )
+    rest = name.removeprefix(prefix)
+    if prefix:
+        run = rest
+    else:  # "<run>-every-k" or "<run>-never"
+        run = rest.rsplit("-every-", 1)[0] if "-every-" in rest else rest.removesuffix("-never")
+    entry, agent = load_trained(setting.task, run)
+    if prefix == "own-":
+        env = gym.make(setting.env_id, interface=entry["interface"], **setting.env_kwargs)
+        return env, lambda seed: play_own(env, agent, seed)
+    if prefix:
+        env = make_env(setting, clairvoyant=True)
+        n = int(env.unwrapped.action_space.n)
+        own_k = prefix == "clairvoyant-macro-"
+        cr = _clairvoyant_reference()
+        return env, lambda seed: cr.play(env, agent, entry["interface"], n, seed, own_k)
+    env = make_env(setting)
+    ctrl = TrainedController(entry, agent)
+    k = 0 if rest.endswith("-never") else int(rest.rsplit("-", 1)[1])
+    return env, lambda seed: play_mpc(env, ctrl, k, seed)
+
+
+def agent_names(task: str, trained: bool = False) -> list[str]:
+    """The agents probed on ``task``: the MPC schedules where its controller has a model,
+    and with ``trained`` the published runs' players (:func:`trained_agent_names`)."""
     mpc = [f"mpc-every-{k}" if k else "mpc-never" for k in SCHEDULES]
     return [
         *(mpc if hasattr(CONTROLLERS[task], "predict") else []),
         "clairvoyant",
         *REFERENCE_AGENTS,
+        *(trained_agent_names(task) if trained else []),
     ]
 
 
 def run_agent(setting: Setting, name: str, episodes: int) -> dict[str, Any]:
     """Play ``episodes`` episodes of agent ``name``; per-episode figures from the truth."""
-    env = make_env(setting, clairvoyant=name == "clairvoyant")
-    ctrl = CONTROLLERS[setting.task]()
     rule = SUCCESS[setting.task]
     agent = None
+    play_trained = None
+    if name in trained_agent_names(setting.task):
+        env, play_trained = trained_player(setting, name)
+    else:
+        env = make_env(setting, clairvoyant=name == "clairvoyant")
+        ctrl = CONTROLLERS[setting.task]()
     if name in REFERENCE_AGENTS:
         cls, kw = REFERENCE_AGENTS[name]
         agent = cls(env.observation_space, env.action_space, **kw)
@@ -430,7 +592,9 @@ def run_agent(setting: Setting, name: str, episodes: int) -> dict[str, Any]:
     start = time.perf_counter()
     for i in range(episodes):
         seed = SEED0 + i
-        if name == "clairvoyant":
+        if play_trained is not None:
+            play_trained(seed)
+        elif name == "clairvoyant":
             play_clairvoyant(env, ctrl, seed)
         elif agent is not None:
             play_reference(env, agent, seed)
@@ -540,10 +704,93 @@ def sweep_table(results: dict[tuple[str, str], dict[str, Any]], task: str) -> No
         print(f"| {setting.label} | " + " | ".join(cells) + " |")
 
 
+def _mean(row: dict[str, Any], values: str = "costed") -> float:
+    return float(np.mean(row[values]))
+
+
+def successor_row(results: dict[tuple[str, str], dict[str, Any]], key: str) -> dict[str, Any]:
+    """Setting ``key`` scored as a track: lower = the best no-training agent, upper = the
+    best clairvoyant (the lean one or a trained one), always = the best trained
+    clairvoyant's true extrinsic return (its trajectories measured every env step), and
+    on that scale the schedules, the never-measuring players and the published runs'
+    own play. ``dmsoa_estimate``: where a DMSOA-like policy would land, the better of
+    the runs' own mean and the trained control's best fixed schedule."""
+    task = key.split("/")[0]
+    low = best_no_training(results, key)
+    clairs = [r for (k, a), r in results.items() if k == key and a.startswith("clairvoyant")]
+    trained_clairs = [r for r in clairs if r["agent"] != "clairvoyant"]
+    if low is None or not trained_clairs:
+        raise ValueError(f"setting {key!r} needs the reference agents and --trained players")
+    up = max(clairs, key=_mean)
+    lower, upper = _mean(low), _mean(up)
+
+    def norm(value: float) -> float:
+        return (value - lower) / (upper - lower)
+
+    def played(names: list[str]) -> dict[str, float]:
+        return {a: norm(_mean(results[(key, a)])) for a in names if (key, a) in results}
+
+    run = TRAINED_CONTROL
+    mpc = played([f"mpc-every-{k}" for k in SUCCESSOR_SCHEDULES])
+    trained = played([f"{run}-every-{k}" for k in SUCCESSOR_SCHEDULES])
+    never = played(["never", "mpc-never", f"{run}-never"])
+    own = played([f"own-{r}" for r in TRAINED_OWN])
+    own_mean = float(np.mean(list(own.values()))) if own else math.nan
+    always = max(trained_clairs, key=lambda r: _mean(r, "extrinsic"))
+    return {
+        "setting": key,
+        "task": task,
+        "lower": (low["agent"], lower),
+        "upper": (up["agent"], upper),
+        "always": (always["agent"], norm(_mean(always, "extrinsic"))),
+        "mpc": mpc,
+        "trained": trained,
+        "never": never,
+        "own": own,
+        "own_mean": own_mean,
+        "dmsoa_estimate": max([own_mean, *trained.values()]),
+        "episodes": min(r["episodes"] for (k, _), r in results.items() if k == key),
+    }
+
+
+def successor_table(results: dict[tuple[str, str], dict[str, Any]]) -> None:
+    """The candidate successors of ``lunarlander-wind-defer`` side by side (Markdown)."""
+    keys = [
+        s.key
+        for s in SETTINGS
+        if s.task in TRAINED_TRACK
+        and any(k == s.key and a.startswith("clairvoyant-") for k, a in results)
+    ]
+    if not keys:
+        return
+    run = TRAINED_CONTROL
+    print(f"\nSuccessor candidates: normalized on each setting's own scale, {SEED0}+i\n")
+    print(
+        f"| setting | episodes | lower | upper | always ({run}) | heuristic every 1/2/3/5 | "
+        f"{run} control every 1/2/3/5 | never-measure: random / heuristic / {run} | "
+        "own play of the runs (mean) | DMSOA-like estimate |"
+    )
+    print("|---" * 10 + "|")
+    for key in keys:
+        r = successor_row(results, key)
+
+        def cells(d: dict[str, float]) -> str:
+            return " / ".join(f"{v:.2f}" for v in d.values())
+
+        print(
+            f"| {key.split('/', 1)[1]} | {r['episodes']} | {r['lower'][1]:.1f} "
+            f"({r['lower'][0]}) | {r['upper'][1]:.1f} ({r['upper'][0]}) | "
+            f"{r['always'][1]:.2f} | {cells(r['mpc'])} | {cells(r['trained'])} | "
+            f"{cells(r['never'])} | {cells(r['own'])} ({r['own_mean']:.2f}) | "
+            f"**{r['dmsoa_estimate']:.2f}** |"
+        )
+
+
 def report(results: dict[tuple[str, str], dict[str, Any]]) -> None:
     """One Markdown table per setting: success, costed return with CI, per agent."""
     for setting in SETTINGS:
-        rows = [(a, results.get((setting.key, a))) for a in agent_names(setting.task)]
+        names = agent_names(setting.task, trained=True)
+        rows = [(a, results.get((setting.key, a))) for a in names]
         if not any(r for _, r in rows):
             continue
         print(f"\n{setting.key} ({setting.env_id}, {json.dumps(setting.env_kwargs)})\n")
@@ -697,6 +944,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--settings", default=None, help="comma-separated setting keys (default: all)"
     )
+    parser.add_argument(
+        "--agents", default=None, help="comma-separated agents to play (default: all)"
+    )
+    parser.add_argument(
+        "--trained",
+        action="store_true",
+        help="also play the published trained runs' players (TRAINED_TRACK; needs torch)",
+    )
     parser.add_argument("--report", action="store_true", help="print the tables only")
     parser.add_argument("--write-docs", type=Path, default=None)
     parser.add_argument(
@@ -724,7 +979,9 @@ def main(argv: list[str] | None = None) -> int:
                 args.settings and setting.key not in args.settings.split(",")
             ):
                 continue
-            for name in agent_names(setting.task):
+            for name in agent_names(setting.task, args.trained):
+                if args.agents and name not in args.agents.split(","):
+                    continue
                 done = results.get((setting.key, name))
                 if done is not None and done["episodes"] >= args.episodes:
                     continue
@@ -741,6 +998,7 @@ def main(argv: list[str] | None = None) -> int:
     for task in tasks:
         sweep_table(results, task)
     report(results)
+    successor_table(results)
     if args.write_docs:
         doc = proposed_tracks(results)
         args.write_docs.write_text(json.dumps(doc, indent=2) + "\n")
