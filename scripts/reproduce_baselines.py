@@ -98,6 +98,14 @@ PROFILES: dict[str, dict[str, Any]] = {
         "total_env_steps": 750_000,
         "dqn": {},
     },
+    # Its successor, lunarlander-wind-defer-v2 (docs/TRACKS.md, issue #25): the same env
+    # with a dearer measurement; the paper's budget.
+    "LunarLanderWindDeferV2": {
+        "env_id": "ACNOMDP-LunarLander-v0",
+        "track": "lunarlander-wind-defer-v2",
+        "total_env_steps": 750_000,
+        "dqn": {},
+    },
     # The sensor tracks (docs/sensors.md): the agents choose the sensor too (OSMBOA
     # through its flattened action, DMSOA's Q_c over (control, sensor) pairs); the
     # budgets and schedules of the task each track is built on.
@@ -114,6 +122,13 @@ PROFILES: dict[str, dict[str, Any]] = {
         "dqn": {},
     },
 }
+
+#: Tracks whose profile is ready but whose baselines are not published yet (no
+#: ``baselines/results/<profile>/``); ``tests/test_scripts.py`` requires published runs of
+#: every other track profile and checks the env of every published run.
+UNTRAINED_TRACKS = frozenset(
+    {"lunarlander-wind-defer-v2", "cartpole-sensors", "lunarlander-sensors"}
+)
 
 #: Greedy validation (seeds disjoint from training and evaluation) every ``interval``
 #: env steps and at the end; the best-validated weights are published as ``best.pt``.

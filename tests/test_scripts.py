@@ -32,7 +32,8 @@ def test_track_profiles_train_on_the_track_files_env() -> None:
         track = load_track(profile["track"])
         assert reproduce.profile_env_kwargs(profile) == track.env_kwargs, task
         published = sorted((ROOT / "baselines" / "results" / task).glob("*/seed*/summary.json"))
-        assert published, f"{task}: no published run"
+        # a profile whose runs are to come says so; published runs are checked regardless
+        assert published or track.name in reproduce.UNTRAINED_TRACKS, f"{task}: no published run"
         on_track = gym.make(track.env_id, **track.env_kwargs).spec
         for path in published:  # what the published runs trained on, defaults resolved
             trained = json.loads(path.read_text())["run"]["env_kwargs"]
@@ -58,17 +59,23 @@ def test_clairvoyant_probe_settings_are_the_tracks_envs(clairvoyant: Any) -> Non
         clairvoyant.check_setting(track)  # raises SystemExit on any difference
 
 
-@pytest.mark.parametrize("track_name", sorted(load_script("probe_tracks").REFERENCE_SETTINGS))
+def _probed_tracks() -> dict[str, str]:
+    probe = load_script("probe_tracks")
+    return {**probe.REFERENCE_SETTINGS, **probe.SUCCESSOR_SETTINGS}
+
+
+@pytest.mark.parametrize("track_name", sorted(_probed_tracks()))
 def test_probe_envs_behind_a_tracks_references_are_the_tracks_env(track_name: str) -> None:
     """The clairvoyant's env (a peeking base) and the reference agents' env have the
-    track's settings and cost, as gym.make builds the track's env."""
+    track's settings and cost, as gym.make builds the track's env (a successor track:
+    the probe setting it was chosen from)."""
     track = load_track(track_name)
     if "Pong" in track.env_id:
         pytest.importorskip("ale_py")
     if "LunarLander" in track.env_id:
         pytest.importorskip("Box2D")
     probe = load_script("probe_tracks")
-    setting = next(s for s in probe.SETTINGS if s.key == probe.REFERENCE_SETTINGS[track_name])
+    setting = next(s for s in probe.SETTINGS if s.key == _probed_tracks()[track_name])
     on_track = gym.make(track.env_id, **track.env_kwargs)
     want = on_track.get_wrapper_attr("config")
     for clairvoyant in (False, True):

@@ -58,6 +58,15 @@ def test_references_are_ordered_and_published_lower_references_match(track) -> N
     assert track.references["lower"]["score"] == pytest.approx(max(means), abs=0.005)
 
 
+@pytest.mark.parametrize("track", [t for t in TRACKS if t.always], ids=lambda t: t.name)
+def test_the_always_anchor_lies_between_the_lower_and_the_upper_reference(track) -> None:  # type: ignore[no-untyped-def]
+    """lower < always <= upper: measuring every env step with the best controller beats
+    the best no-training agent and is paid no more than the clairvoyant."""
+    lower, upper = (float(track.references[k]["score"]) for k in ("lower", "upper"))
+    assert track.always is not None
+    assert lower < float(track.always["score"]) <= upper
+
+
 def test_references_may_hold_the_always_anchor_and_nothing_else() -> None:
     """``references`` takes lower, upper and optionally always, each with a score, an
     interval and how it was measured; anything else is refused by name."""
@@ -123,3 +132,23 @@ def test_tracks_page_holds_the_table_the_data_gives(published_methods) -> None: 
     rows = [track_row(t, published_methods[t.name]) for t in TRACKS]
     assert table.with_table(page, render(rows)) == page, "run scripts/tracks_table.py"
     assert all(row in page for row in rows)
+
+
+def test_the_wind_defer_successor_is_the_old_env_with_a_dearer_measurement() -> None:
+    """``lunarlander-wind-defer-v2`` steps ``lunarlander-wind-defer``'s env (same id, wind,
+    payment rule and time limit) with c = 0.5 instead of 0.1, under its own name (so the
+    old track's hash and published results are untouched), and stores the three anchors,
+    the lower one from at least 1,000 episodes."""
+    old, new = load_track("lunarlander-wind-defer"), load_track("lunarlander-wind-defer-v2")
+    assert new.env_id == old.env_id and new.sha256 != old.sha256
+    assert {**new.env_kwargs, "cost": 0.1} == old.env_kwargs
+    assert new.env_kwargs["cost"] == 0.5 and old.env_kwargs["cost"] == 0.1
+    assert set(new.references) == {"lower", "upper", "always"}
+    assert new.references["lower"]["episodes"] >= 1000
+    lower, always, upper = (new.references[k]["score"] for k in ("lower", "always", "upper"))
+    assert lower < always <= upper
+    assert (new.seeds, new.episodes_per_seed, new.success) == (
+        old.seeds,
+        old.episodes_per_seed,
+        old.success,
+    )
