@@ -126,7 +126,7 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: Tracks whose profile is ready but whose baselines are not published yet (no
 #: ``baselines/results/<profile>/``); ``tests/test_scripts.py`` requires published runs of
 #: every other track profile and checks the env of every published run.
-UNTRAINED_TRACKS = frozenset({"lunarlander-wind-defer-v2", "lunarlander-sensors"})
+UNTRAINED_TRACKS = frozenset({"lunarlander-wind-defer-v2"})
 
 #: Greedy validation (seeds disjoint from training and evaluation) every ``interval``
 #: env steps and at the end; the best-validated weights are published as ``best.pt``.
