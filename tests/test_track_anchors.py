@@ -230,8 +230,8 @@ def test_bad_input_is_refused_with_what_is_allowed(anchors: Any, monkeypatch: An
     track = load_track("cartpole-sticky")
     with pytest.raises(ValueError, match="agent must be one of"):
         anchors.check_agent(track, "oracle")
-    with pytest.raises(ValueError, match="no trained run 'dmsoa-seed9'"):
-        anchors.check_agent(track, "clairvoyant-dmsoa-seed9")
+    with pytest.raises(ValueError, match="no trained run 'dmsoa-seed99'"):
+        anchors.check_agent(track, "clairvoyant-dmsoa-seed99")
     with pytest.raises(ValueError, match="no lean controller"):
         anchors.check_agent(load_track("trapchain-regret"), "clairvoyant")
     with pytest.raises(ValueError, match="sticky_actions differs"):
