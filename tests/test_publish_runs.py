@@ -1,4 +1,5 @@
-"""``scripts/publish_runs.py``: what is copied, what is refused, how the entries change."""
+"""``scripts/publish_runs.py``: what is copied, what is refused, how the entries change;
+``scripts/compare_runs.py``: the statistics it compares."""
 
 from __future__ import annotations
 
@@ -82,3 +83,24 @@ def test_write_entries_keeps_the_shipped_layout(tmp_path: Path) -> None:
     target = tmp_path / "entries.json"
     write_entries(json.loads(ENTRIES.read_text()), target)
     assert target.read_text() == ENTRIES.read_text()
+
+
+def test_compare_runs_reads_both_sets_and_tests_each_statistic(tmp_path: Path) -> None:
+    pytest.importorskip("scipy")
+    from scripts.compare_runs import STATISTICS, compare, summaries
+
+    def write(folder: Path, costed: list[float]) -> None:
+        for seed, value in enumerate(costed):
+            (folder / f"seed{seed}").mkdir(parents=True)
+            section = {"mean_costed_return": value, "unmeasured_per_measured": 1.0}
+            doc = {"eval_best": section, "train_last_10pct": section}
+            (folder / f"seed{seed}" / "summary.json").write_text(json.dumps(doc))
+
+    write(tmp_path / "a", [1.0, 2.0, 3.0])
+    write(tmp_path / "b", [10.0, 11.0, 12.0, 13.0])
+    rows = compare(summaries(tmp_path / "a"), summaries(tmp_path / "b"))
+    assert [r["statistic"] for r in rows] == [label for _, _, label in STATISTICS]
+    assert rows[0]["a"] == (2.0, pytest.approx(0.816496580927726), 3)
+    assert rows[0]["b"][0] == 11.5 and rows[0]["b"][2] == 4
+    assert rows[0]["mann_whitney_p"] == pytest.approx(2 / 35)  # exact: 1 of C(7,3) orders, twice
+    assert rows[1]["mann_whitney_p"] == pytest.approx(1.0)  # identical values
