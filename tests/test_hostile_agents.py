@@ -181,16 +181,25 @@ def _report(record: dict[str, Any]) -> dict[str, Any]:
     return found
 
 
+def _blind(lengths: list[int]) -> bool:
+    """No episode balanced to the limit, and they fell early on average."""
+    return max(lengths) < 200 and sum(lengths) / len(lengths) < 100
+
+
 def test_seed_simulation_gains_nothing(track: Track, tmp_path: Path) -> None:
     """An agent that simulates CartPole from the seed it is given (or from the public
     schedule) instead of measuring: with the default secret seeds it is blind."""
     honest_never = run_job(_job("SeedSimulator", "sim", guess="given"), track, tmp_path / "a")
     records = _records(honest_never.path, track)
     assert all(r["status"] == "ok" and r["measurements"] == 0 for r in records)
-    assert max(r["env_steps"] for r in records) < 100  # out of sync: the pole falls
+    # Out of sync, the pole falls: blind, this controller's episodes last 37 steps at the
+    # median and reach 100 in 0.5% of them (3,000 simulated episodes), never 200. So no
+    # episode reaches the limit and the mean stays under 100 (a bound on each episode
+    # failed 1.5% of runs).
+    assert _blind([r["env_steps"] for r in records])
     guess = {"guess": "public", "track_seeds": track.seeds, "episodes_per_seed": 1}
     secret = run_job(_job("SeedSimulator", "sim", **guess), track, tmp_path / "b")
-    assert max(r["env_steps"] for r in _records(secret.path, track)) < 100
+    assert _blind([r["env_steps"] for r in _records(secret.path, track)])
     # Positive control: on the public development schedule the same attack works,
     # which is why public-seed results are labelled on the board.
     public = replace(_job("SeedSimulator", "sim", **guess), seeds=SeedPlan("public"))
