@@ -76,7 +76,13 @@ def test_wheel_runs_the_main_job_from_anywhere(tmp_path: Path) -> None:
         timeout=900,
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    assert "reproduced: 280/280 episodes identical" in done.stdout
+    # every episode of every result file published for the default track, replayed
+    from leaderboard.tracks import DEFAULT_TRACK, load_track
+
+    default = load_track(DEFAULT_TRACK)
+    files = list((ROOT / "leaderboard" / "results" / DEFAULT_TRACK).glob("*.jsonl"))
+    n = len(files) * len(default.seeds) * default.episodes_per_seed
+    assert f"reproduced: {n}/{n} episodes identical" in done.stdout, done.stdout[-2000:]
     assert (work / "runs" / "leaderboard" / "reference" / "LEADERBOARD.md").is_file()
     # every entry's weights are in the wheel, byte for byte those its published results
     # were played with (the main job above plays only the default track's entries)
