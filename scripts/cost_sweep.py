@@ -222,6 +222,21 @@ def plot(result: dict[str, Any], path: Path) -> None:
             mid = np.array([a[key][0] for _, a in points])
             err = np.array([[a[key][0] - a[key][1], a[key][2] - a[key][0]] for _, a in points]).T
             ax.errorbar(cs, mid, yerr=err, marker="o", capsize=3, color=color, label=agent)
+    from acnomdp_envs.config import ACNOMDPConfig
+
+    most = ACNOMDPConfig(cost=1.0).max_repeat  # DMSOA measures at least every most-th step
+    floor = 1 / most
+    axes[1].axhline(floor, color="C0", linestyle=":", linewidth=1)
+    axes[1].annotate(
+        f"DMSOA's floor, 1/{most}",
+        (1.0, floor),
+        xytext=(0, -4),
+        textcoords="offset points",
+        va="top",
+        color="C0",
+        fontsize=8,
+    )
+    axes[1].set_ylim(bottom=floor - 0.06)
     axes[0].set(xlabel="cost c", ylabel="normalized score", title="0: no training, 1: clairvoyant")
     axes[1].set(xlabel="cost c", ylabel="measured / env steps", title="how often it measures")
     if axes[0].lines:
