@@ -224,18 +224,25 @@ def plot(result: dict[str, Any], path: Path) -> None:
             ax.errorbar(cs, mid, yerr=err, marker="o", capsize=3, color=color, label=agent)
     from acnomdp_envs.config import ACNOMDPConfig
 
-    most = ACNOMDPConfig(cost=1.0).max_repeat  # DMSOA measures at least every most-th step
+    most = ACNOMDPConfig(cost=1.0).max_repeat
+    # The floors of the measured fraction: DMSOA measures at the end of every macro action
+    # (at most ``most`` env steps); a greedy OSMBOA sees the same observation (the last
+    # measured state, flagged stale) on every step after a skip, so it skips again and
+    # again, or measures at least every other step.
+    floors = {"C0": (1 / most, f"DMSOA's floor, 1/{most}"), "C1": (0.5, "greedy OSMBOA's, 1/2")}
+    for color, (level, label) in floors.items():
+        axes[1].axhline(level, color=color, linestyle=":", linewidth=1)
+        axes[1].annotate(
+            label,
+            (4.0, level),
+            xytext=(0, -4),
+            textcoords="offset points",
+            ha="right",
+            va="top",
+            color=color,
+            fontsize=8,
+        )
     floor = 1 / most
-    axes[1].axhline(floor, color="C0", linestyle=":", linewidth=1)
-    axes[1].annotate(
-        f"DMSOA's floor, 1/{most}",
-        (1.0, floor),
-        xytext=(0, -4),
-        textcoords="offset points",
-        va="top",
-        color="C0",
-        fontsize=8,
-    )
     axes[1].set_ylim(bottom=floor - 0.06)
     axes[0].set(xlabel="cost c", ylabel="normalized score", title="0: no training, 1: clairvoyant")
     axes[1].set(xlabel="cost c", ylabel="measured / env steps", title="how often it measures")
