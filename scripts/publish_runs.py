@@ -103,7 +103,7 @@ def rewrite_entries(
         )
         fresh.append(entry)
     kept = [e for i, e in enumerate(entries) if i not in set(mine)]
-    at = mine[0] - sum(1 for i in mine if i < mine[0])
+    at = mine[0]  # no entry before the first of ours is dropped
     return kept[:at] + fresh + kept[at:]
 
 
