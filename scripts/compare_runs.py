@@ -65,6 +65,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tasks", nargs="+", default=["CartPole", "Acrobot", "CartPoleSticky"])
     parser.add_argument("--agents", nargs="+", default=["dmsoa", "osmboa"])
     args = parser.parse_args(argv)
+    for name in ("a", "b"):
+        if not getattr(args, name).is_dir():
+            parser.error(f"{name}: no results folder at {getattr(args, name)}")
     header = "| task | agent | statistic | a: mean +- std (runs) | b: mean +- std (runs) |"
     print(header + " MW p | KS p |")
     print("|---|---|---|---|---|---|---|")

@@ -104,3 +104,13 @@ def test_compare_runs_reads_both_sets_and_tests_each_statistic(tmp_path: Path) -
     assert rows[0]["b"][0] == 11.5 and rows[0]["b"][2] == 4
     assert rows[0]["mann_whitney_p"] == pytest.approx(2 / 35)  # exact: 1 of C(7,3) orders, twice
     assert rows[1]["mann_whitney_p"] == pytest.approx(1.0)  # identical values
+
+
+def test_compare_runs_names_a_missing_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from scripts.compare_runs import main
+
+    with pytest.raises(SystemExit):
+        main([str(tmp_path), str(tmp_path / "nowhere")])
+    assert "b: no results folder at" in capsys.readouterr().err
